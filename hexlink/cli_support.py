@@ -1,0 +1,54 @@
+"""What the two console scripts share: subcommands loaded lazily, one-sentence errors.
+
+Each subcommand lives in its own module with ``add_arguments(parser)`` and
+``run(args) -> int``; the scripts list them by module name so ``--help`` stays fast and a
+module's heavy imports (matplotlib, mavsdk) load only when its command runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import Sequence
+
+__all__ = ["UserError", "Subcommand", "run_cli"]
+
+
+class UserError(Exception):
+    """An error the user caused and can fix; printed as one sentence, exit status 2."""
+
+
+class Subcommand:
+    """A subcommand: its name, the module that implements it, and a one-line help."""
+
+    def __init__(self, name: str, module: str, help: str, description: str | None = None):
+        self.name = name
+        self.module = module
+        self.help = help
+        self.description = description or help
+
+
+def run_cli(prog: str, description: str, commands: Sequence[Subcommand], argv: Sequence[str] | None) -> int:
+    """Parse ``argv``, run the chosen subcommand, and turn user errors into one line."""
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    subparsers.required = True
+    argv = list(sys.argv[1:] if argv is None else argv)
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    for command in commands:
+        sub = subparsers.add_parser(command.name, help=command.help, description=command.description)
+        # Import only the module of the command being run; the others need just their help.
+        if command.name == chosen:
+            module = importlib.import_module(command.module)
+            module.add_arguments(sub)
+            sub.set_defaults(_run=module.run)
+    args = parser.parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except UserError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130

@@ -1,0 +1,140 @@
+"""Frames, rotations and angle helpers shared by the companion and the plant.
+
+Conventions (DESIGN.md section 3): world frame NED, body frame FRD, radians. Quaternions
+are Hamilton, scalar first, rotating body vectors into the world frame. Euler angles are
+the aerospace ZYX sequence (yaw psi, pitch theta, roll gamma/phi), as MAVLink's ATTITUDE.
+
+Everything here works on plain floats and tuples: these run in the 1 kHz plant and the
+250 Hz controller, where numpy's per-call overhead would dominate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pymap3d
+
+__all__ = [
+    "wrap_pi",
+    "euler_to_quat",
+    "quat_to_euler",
+    "quat_to_dcm",
+    "quat_multiply",
+    "quat_conjugate",
+    "quat_normalize",
+    "euler_rates_to_body_rates",
+    "body_rates_to_euler_rates",
+    "geodetic_to_ned",
+    "ned_to_geodetic",
+]
+
+_TWO_PI = 2.0 * math.pi
+
+
+def wrap_pi(angle_rad: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
+    return (angle_rad + math.pi) % _TWO_PI - math.pi
+
+
+def euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+    """ZYX Euler angles (rad) to a body-to-NED quaternion (w, x, y, z)."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+
+
+def quat_to_euler(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
+    """Body-to-NED quaternion (w, x, y, z) to ZYX Euler angles (roll, pitch, yaw) in rad."""
+    w, x, y, z = q
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    sin_pitch = 2.0 * (w * y - z * x)
+    pitch = math.asin(max(-1.0, min(1.0, sin_pitch)))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def quat_to_dcm(q: tuple[float, float, float, float]) -> tuple[tuple[float, ...], ...]:
+    """Rotation matrix R (body to world) of a unit quaternion, as three row tuples."""
+    w, x, y, z = q
+    return (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+    )
+
+
+def quat_multiply(a, b) -> tuple[float, float, float, float]:
+    """Hamilton product a * b."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
+def quat_conjugate(q) -> tuple[float, float, float, float]:
+    """Inverse of a unit quaternion."""
+    return (q[0], -q[1], -q[2], -q[3])
+
+
+def quat_normalize(q) -> tuple[float, float, float, float]:
+    """Scale a quaternion to unit length."""
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
+
+
+def euler_rates_to_body_rates(
+    roll: float, pitch: float, roll_rate: float, pitch_rate: float, yaw_rate: float
+) -> tuple[float, float, float]:
+    """ZYX Euler angle rates to body rates (p, q, r) in rad/s (exact kinematics)."""
+    sr, cr = math.sin(roll), math.cos(roll)
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    p = roll_rate - sp * yaw_rate
+    q = cr * pitch_rate + sr * cp * yaw_rate
+    r = -sr * pitch_rate + cr * cp * yaw_rate
+    return p, q, r
+
+
+def body_rates_to_euler_rates(
+    roll: float, pitch: float, p: float, q: float, r: float
+) -> tuple[float, float, float]:
+    """Body rates (p, q, r) to ZYX Euler rates (roll, pitch, yaw) in rad/s.
+
+    Singular at pitch = +-90 deg, which neither planar controller ever commands (tilt is
+    limited to 40 deg).
+    """
+    sr, cr = math.sin(roll), math.cos(roll)
+    cp = math.cos(pitch)
+    tp = math.tan(pitch)
+    roll_rate = p + (q * sr + r * cr) * tp
+    pitch_rate = q * cr - r * sr
+    yaw_rate = (q * sr + r * cr) / cp
+    return roll_rate, pitch_rate, yaw_rate
+
+
+def geodetic_to_ned(
+    lat_deg: float, lon_deg: float, alt_m: float, home: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """Geodetic point to local NED metres about ``home`` = (lat_deg, lon_deg, alt_m).
+
+    Both altitudes must be on the same datum (both AMSL, or both relative to home).
+    """
+    n, e, d = pymap3d.geodetic2ned(lat_deg, lon_deg, alt_m, home[0], home[1], home[2])
+    return float(n), float(e), float(d)
+
+
+def ned_to_geodetic(
+    north_m: float, east_m: float, down_m: float, home: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """Local NED metres about ``home`` back to (lat_deg, lon_deg, alt_m)."""
+    lat, lon, alt = pymap3d.ned2geodetic(north_m, east_m, down_m, home[0], home[1], home[2])
+    return float(lat), float(lon), float(alt)

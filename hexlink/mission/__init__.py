@@ -1,0 +1,1 @@
+"""Missions: items as MAVLink carries them, their validation, files and transfer."""

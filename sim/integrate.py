@@ -1,0 +1,31 @@
+"""Fixed-step fourth-order Runge-Kutta on plain float lists.
+
+The plants have the python-control shape ``f(t, x, u, params) -> dx``. A fixed step keeps
+lockstep SITL and the in-process runner bit-for-bit identical; plain floats keep one step
+in microseconds (see the rotorpy note in STYLE.md).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+__all__ = ["rk4_step"]
+
+Derivative = Callable[[float, Sequence[float], Sequence[float], object], Sequence[float]]
+
+
+def rk4_step(f: Derivative, t: float, x: Sequence[float], u: Sequence[float], params, dt: float) -> list[float]:
+    """One RK4 step of ``dx/dt = f(t, x, u, params)`` with ``u`` held over the step."""
+    h2 = 0.5 * dt
+    k1 = f(t, x, u, params)
+    x2 = [xi + h2 * ki for xi, ki in zip(x, k1)]
+    k2 = f(t + h2, x2, u, params)
+    x3 = [xi + h2 * ki for xi, ki in zip(x, k2)]
+    k3 = f(t + h2, x3, u, params)
+    x4 = [xi + dt * ki for xi, ki in zip(x, k3)]
+    k4 = f(t + dt, x4, u, params)
+    h6 = dt / 6.0
+    return [
+        xi + h6 * (a + 2.0 * b + 2.0 * c + d)
+        for xi, a, b, c, d in zip(x, k1, k2, k3, k4)
+    ]
