@@ -137,6 +137,18 @@ def _nan_to(value: float, default):
     return default if value is None or math.isnan(value) else value
 
 
+def _changed_speed(item: MissionItem, speed: float | None) -> float | None:
+    """DO_CHANGE_SPEED: p1 speed type (0 airspeed, 1 ground speed; climb/descent types are
+    not ours), p2 speed m/s with -1 (or NaN) "no change" and -2 "back to default"."""
+    kind = _nan_to(item.param1, 1.0)
+    value = _nan_to(item.param2, -1.0)
+    if kind not in (0.0, 1.0) or value == -1.0:
+        return speed
+    if value == -2.0:
+        return None
+    return value if value > 0.0 else speed
+
+
 def item_position_ned(item: MissionItem, home: tuple[float, float, float]) -> tuple[float, float, float]:
     """Position of a positional item in NED metres about ``home``."""
     if item.frame in GLOBAL_FRAMES:
@@ -146,7 +158,7 @@ def item_position_ned(item: MissionItem, home: tuple[float, float, float]) -> tu
         return (item.x, item.y, item.z)
     if item.frame == MAV_FRAME_LOCAL_ENU:
         return (item.y, item.x, -item.z)
-    raise MissionError(f"item with command {item.command} has frame {item.frame}, which names no position")
+    raise MissionError(f"a mission item with command {item.command} has frame {item.frame}, which names no position")
 
 
 def mission_to_waypoints(mission: Mission, *, attitude_items: bool = True) -> list[Waypoint]:
@@ -165,8 +177,7 @@ def mission_to_waypoints(mission: Mission, *, attitude_items: bool = True) -> li
         if cmd not in SUPPORTED_COMMANDS:
             raise MissionError(f"mission item {seq} has command {cmd}, which hexlink does not fly")
         if cmd == MAV_CMD_DO_CHANGE_SPEED:
-            new_speed = _nan_to(item.param2, -1.0)
-            speed = new_speed if new_speed > 0.0 else None
+            speed = _changed_speed(item, speed)
             continue
         if cmd == MAV_CMD_WAYPOINT_USER_1 and not attitude_items:
             raise MissionError(
@@ -184,7 +195,8 @@ def mission_to_waypoints(mission: Mission, *, attitude_items: bool = True) -> li
             raise MissionError(f"mission item {seq} has a NaN coordinate")
         if cmd == MAV_CMD_NAV_TAKEOFF:
             position = (last[0], last[1], position[2])
-        yaw_deg = _nan_to(item.param4, None)
+        # LOITER_TIME's param4 is the cross-track exit location, not a heading.
+        yaw_deg = None if cmd == MAV_CMD_NAV_LOITER_TIME else _nan_to(item.param4, None)
         hold = 0.0
         radius = None
         roll = pitch = 0.0

@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Iterable
+from collections.abc import Iterable
+
+from pymavlink.dialects.v20 import common as _mav
 
 from hexlink.mission.items import (
     GLOBAL_FRAMES,
     MAV_CMD_DO_CHANGE_SPEED,
+    MAV_FRAME_MISSION,
     MAV_CMD_NAV_RETURN_TO_LAUNCH,
     SUPPORTED_COMMANDS,
     SUPPORTED_FRAMES,
@@ -34,16 +37,16 @@ __all__ = [
     "validate_items",
 ]
 
-# MAV_MISSION_RESULT values (common.xml).
-MAV_MISSION_ACCEPTED = 0
-MAV_MISSION_ERROR = 1
-MAV_MISSION_UNSUPPORTED_FRAME = 2
-MAV_MISSION_UNSUPPORTED = 3
-MAV_MISSION_NO_SPACE = 4
-MAV_MISSION_INVALID_PARAM5_X = 11
-MAV_MISSION_INVALID_PARAM6_Y = 12
-MAV_MISSION_INVALID_PARAM7 = 13
-MAV_MISSION_INVALID_SEQUENCE = 14
+# MAV_MISSION_RESULT values, from pymavlink's common.xml so they cannot drift.
+MAV_MISSION_ACCEPTED = _mav.MAV_MISSION_ACCEPTED
+MAV_MISSION_ERROR = _mav.MAV_MISSION_ERROR
+MAV_MISSION_UNSUPPORTED_FRAME = _mav.MAV_MISSION_UNSUPPORTED_FRAME
+MAV_MISSION_UNSUPPORTED = _mav.MAV_MISSION_UNSUPPORTED
+MAV_MISSION_NO_SPACE = _mav.MAV_MISSION_NO_SPACE
+MAV_MISSION_INVALID_PARAM5_X = _mav.MAV_MISSION_INVALID_PARAM5_X
+MAV_MISSION_INVALID_PARAM6_Y = _mav.MAV_MISSION_INVALID_PARAM6_Y
+MAV_MISSION_INVALID_PARAM7 = _mav.MAV_MISSION_INVALID_PARAM7
+MAV_MISSION_INVALID_SEQUENCE = _mav.MAV_MISSION_INVALID_SEQUENCE
 
 # Commands whose x/y/z are not a position and so are not checked as one.
 _NO_POSITION = frozenset({MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_RETURN_TO_LAUNCH})
@@ -65,7 +68,8 @@ def validate_item(item: MissionItem, seq: int) -> ItemProblem | None:
                            f"mission item {seq} has command {item.command}, which hexlink does not fly")
     if item.command in _NO_POSITION:
         return None
-    if item.frame not in SUPPORTED_FRAMES:
+    if item.frame not in SUPPORTED_FRAMES or item.frame == MAV_FRAME_MISSION:
+        # Frame 2 is for commands without a position; a positional item in it has none.
         return ItemProblem(seq, MAV_MISSION_UNSUPPORTED_FRAME,
                            f"mission item {seq} has frame {item.frame}, which hexlink does not support")
     if item.frame in GLOBAL_FRAMES:
@@ -82,6 +86,9 @@ def validate_item(item: MissionItem, seq: int) -> ItemProblem | None:
             return ItemProblem(seq, MAV_MISSION_INVALID_PARAM6_Y, f"mission item {seq} has a non-finite y")
     if not math.isfinite(item.z):
         return ItemProblem(seq, MAV_MISSION_INVALID_PARAM7, f"mission item {seq} has a NaN or infinite altitude")
+    for number, value in enumerate((item.param1, item.param2, item.param3, item.param4), start=1):
+        if math.isinf(value):  # NaN means "default"; infinity means nothing
+            return ItemProblem(seq, MAV_MISSION_ERROR, f"mission item {seq} has an infinite param{number}")
     return None
 
 

@@ -1,0 +1,91 @@
+"""Allocation of the planar hexrotor's U1..U4 to six motor thrusts (seed 000, eqs. 34-36).
+
+Eq. 34 maps the six thrusts to total thrust U1 and the heading, pitch and roll moments
+U2..U4; eq. 35 adds two constraints that make the map square. Eq. 36, the paper's printed
+inverse, halves the U3 column (erratum 7: ``sqrt(3)/2 k_r U3`` must be ``sqrt(3) k_r U3``),
+so the mixer inverts the matrix numerically once instead of trusting it.
+
+Saturation follows PX4's desaturation priorities: roll and pitch first (they keep the
+vehicle upright), then total thrust, then heading moment, which is what gives way.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from hexlink.airframe import PlanarHexParams
+
+__all__ = ["allocation_matrix", "mixer_matrix", "mix", "mix_saturated"]
+
+
+def allocation_matrix(params: PlanarHexParams) -> np.ndarray:
+    """Eq. 34 stacked on eq. 35: (6, 6) matrix A with A @ T = (U1, U2, U3, U4, 0, 0)."""
+    lr, kr = params.arm_m, params.yaw_moment_arm_m
+    s = math.sqrt(3.0) / 2.0 * lr
+    return np.array(
+        [
+            [1, 1, 1, 1, 1, 1],
+            [kr, -kr, kr, -kr, kr, -kr],
+            [s, 0, -s, -s, 0, s],
+            [-0.5 * lr, -lr, -0.5 * lr, 0.5 * lr, lr, 0.5 * lr],
+            [0.5, -1, 0.5, 0.5, -1, 0.5],
+            [1, 0, -1, 1, 0, -1],
+        ],
+        dtype=float,
+    )
+
+
+@lru_cache(maxsize=8)
+def mixer_matrix(params: PlanarHexParams) -> tuple[tuple[float, float, float, float], ...]:
+    """The (6, 4) part of the inverse of :func:`allocation_matrix` that U1..U4 multiply.
+
+    Returned as six row tuples of plain floats, the form the 250 Hz loop multiplies fastest.
+    """
+    inverse = np.linalg.inv(allocation_matrix(params))[:, :4]
+    return tuple(tuple(float(v) for v in row) for row in inverse)
+
+
+def mix(u1: float, u2: float, u3: float, u4: float, params: PlanarHexParams) -> list[float]:
+    """Six thrusts (N) that give U1..U4 exactly, limits ignored."""
+    return [a * u1 + b * u2 + c * u3 + d * u4 for a, b, c, d in mixer_matrix(params)]
+
+
+def mix_saturated(u1: float, u2: float, u3: float, u4: float, params: PlanarHexParams) -> list[float]:
+    """Six thrusts within the motor limits, giving up heading, then thrust, then roll/pitch.
+
+    1. Roll/pitch moments are kept unless their thrust spread alone exceeds the motors'
+       range, in which case both are scaled down together (the tilt direction is kept).
+    2. Total thrust is shifted by the least amount that fits the roll/pitch thrusts in the
+       range.
+    3. The heading moment is scaled down until every thrust fits.
+    """
+    low, high = params.thrust_min_n, params.thrust_max_n
+    rows = mixer_matrix(params)
+    rp = [c * u3 + d * u4 for _, _, c, d in rows]
+    spread = max(rp) - min(rp)
+    span = high - low
+    if spread > span:
+        scale = span / spread
+        rp = [v * scale for v in rp]
+    # Each row's U1 weight is 1/6 (eq. 35 spreads thrust evenly), so a thrust shift is uniform.
+    base = [a * u1 + v for (a, _, _, _), v in zip(rows, rp)]
+    shift = 0.0
+    if min(base) < low:
+        shift = low - min(base)
+    elif max(base) > high:
+        shift = high - max(base)
+    if shift:
+        base = [v + shift for v in base]
+    yaw = [b * u2 for _, b, _, _ in rows]
+    lam = 1.0
+    for v, y in zip(base, yaw):
+        if y > 0.0 and v + y > high:
+            lam = min(lam, max(0.0, (high - v) / y))
+        elif y < 0.0 and v + y < low:
+            lam = min(lam, max(0.0, (low - v) / y))
+    out = [v + lam * y for v, y in zip(base, yaw)]
+    # Round-off can leave a thrust a hair outside the range.
+    return [low if v < low else high if v > high else v for v in out]

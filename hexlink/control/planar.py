@@ -1,0 +1,118 @@
+"""The planar hexrotor's full controller: a trajectory loop, the backstepping locomotion
+loop and the saturating mixer, composed into one pure step.
+
+Two trajectory loops exist: ``lelkov`` (seed 000, eqs. 6-7) and ``path`` (ours, a
+path-following loop). Both feed the same locomotion loop (eqs. 8-33) and mixer (eqs. 34-35).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+from hexlink.airframe import PlanarHexParams
+from hexlink.control import path as path_loop
+from hexlink.control import trajectory as lelkov_loop
+from hexlink.control.backstepping import (
+    LocomotionGains,
+    LocomotionMemory,
+    VelocityCommand,
+    initial_locomotion_memory,
+    locomotion_step,
+)
+from hexlink.control.mixer import mix_saturated
+from hexlink.control.route import Route
+from hexlink.state import VehicleState
+
+__all__ = ["PLANAR_CONTROLLERS", "PlanarMemory", "PlanarStepInfo", "PlanarController"]
+
+PLANAR_CONTROLLERS = ("lelkov", "path")
+
+
+class PlanarMemory(NamedTuple):
+    guidance: object
+    locomotion: LocomotionMemory
+
+
+class PlanarStepInfo(NamedTuple):
+    """Diagnostics of one step, for logs, plots and progress."""
+
+    command: VelocityCommand
+    u: tuple[float, float, float, float]
+    roll_d: float
+    pitch_d: float
+    target_index: int
+    done: bool
+
+
+@dataclass(frozen=True)
+class PlanarController:
+    """A pure controller: ``step(state, memory) -> (thrusts_n, memory, info)``.
+
+    ``model`` is what the controller believes about the airframe; the plant may differ.
+    """
+
+    name: str
+    model: PlanarHexParams
+    route: Route
+    control_period_s: float = 1.0 / 250.0
+    locomotion_gains: LocomotionGains = field(default_factory=LocomotionGains)
+    lelkov_gains: lelkov_loop.LelkovGains = field(default_factory=lelkov_loop.LelkovGains)
+    path_gains: path_loop.PathGains = field(default_factory=path_loop.PathGains)
+
+    def __post_init__(self) -> None:
+        if self.name not in PLANAR_CONTROLLERS:
+            raise ValueError(f"unknown planar controller {self.name!r}")
+
+    def initial_memory(self, state: VehicleState) -> PlanarMemory:
+        if self.name == "lelkov":
+            guidance = lelkov_loop.initial_guidance_memory(self.route, state)
+        else:
+            guidance = path_loop.initial_path_memory(self.route, state)
+        return PlanarMemory(guidance, initial_locomotion_memory())
+
+    def step(
+        self, state: VehicleState, memory: PlanarMemory, disturbance=None
+    ) -> tuple[list[float], PlanarMemory, PlanarStepInfo]:
+        """One control period: thrusts (N) for motors 1..6, the new memory, diagnostics.
+
+        ``disturbance`` (seed 000 test 5) perturbs the trajectory loop's outputs before the
+        locomotion loop sees them: ``cmd * (1 + bias) + noise`` per channel.
+        """
+        dt = self.control_period_s
+        if self.name == "lelkov":
+            command, guidance = lelkov_loop.lelkov_guidance_step(
+                state, self.route, memory.guidance, self.lelkov_gains, dt
+            )
+        else:
+            command, guidance = path_loop.path_guidance_step(
+                state, self.route, memory.guidance, self.path_gains, self.locomotion_gains, dt
+            )
+        if disturbance is not None:
+            command = _disturb(command, disturbance, dt)
+        out, loco = locomotion_step(state, command, memory.locomotion, self.locomotion_gains, self.model, dt)
+        thrusts = mix_saturated(out.u1, out.u2, out.u3, out.u4, self.model)
+        loco = loco._replace(rotor_balance=_rotor_balance(thrusts, self.model.thrust_coeff_n_per_radps2))
+        info = PlanarStepInfo(command, (out.u1, out.u2, out.u3, out.u4), out.roll_d, out.pitch_d,
+                              guidance.index, guidance.done)
+        return thrusts, PlanarMemory(guidance, loco), info
+
+
+def _rotor_balance(thrusts, thrust_coeff: float) -> float:
+    """G_r of eq. 1 (rad/s) for the commanded thrusts: the rotors' net spin."""
+    t1, t2, t3, t4, t5, t6 = thrusts
+    k = 1.0 / thrust_coeff
+    return (
+        -math.sqrt(t1 * k) + math.sqrt(t2 * k) - math.sqrt(t3 * k)
+        + math.sqrt(t4 * k) - math.sqrt(t5 * k) + math.sqrt(t6 * k)
+    )
+
+
+def _disturb(command: VelocityCommand, disturbance, dt_s: float) -> VelocityCommand:
+    b, n = disturbance.bias, disturbance.noise
+    v = command.velocity_ned_mps
+    noisy_v = tuple(vi * (1.0 + bi) + ni for vi, bi, ni in zip(v, b[:3], n[:3]))
+    rate_error = command.yaw_rate_radps * b[3] + n[3]
+    # The rate error also moves this step's heading reference by what it integrates to.
+    return VelocityCommand(noisy_v, command.yaw_rad + rate_error * dt_s, command.yaw_rate_radps + rate_error)

@@ -1,0 +1,79 @@
+"""The polyline a trajectory loop flies: where the vehicle started plus its waypoints.
+
+Shared by both planar trajectory loops. A :class:`Route` is a value built once per mission;
+loops keep their progress (the index of the vertex they fly to) in their own memory.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+from hexlink.mission.items import Waypoint
+
+__all__ = ["Route", "build_route", "DEFAULT_ACCEPTANCE_RADIUS_M"]
+
+DEFAULT_ACCEPTANCE_RADIUS_M = 0.5
+
+
+@dataclass(frozen=True)
+class Route:
+    """Vertices in flight order (vertex 0 = start), with each vertex's waypoint settings.
+
+    ``yaw_rad[i]`` None keeps the heading in force; ``radius_m[i]`` is the acceptance
+    radius; ``hold_s[i]`` the time to wait at the vertex; ``speed_mps[i]`` the cruise speed
+    on the leg that ends at vertex i (None: the loop's default).
+    """
+
+    vertices: tuple[tuple[float, float, float], ...]
+    yaw_rad: tuple[float | None, ...]
+    radius_m: tuple[float, ...]
+    hold_s: tuple[float, ...]
+    speed_mps: tuple[float | None, ...]
+    seq: tuple[int, ...]
+    yaw_goal_rad: tuple[float | None, ...] = ()  # heading in force at each vertex
+
+    def __post_init__(self) -> None:
+        goals: list[float | None] = []
+        current: float | None = None
+        for yaw in self.yaw_rad:
+            current = yaw if yaw is not None else current
+            goals.append(current)
+        object.__setattr__(self, "yaw_goal_rad", tuple(goals))
+
+    @property
+    def last(self) -> int:
+        return len(self.vertices) - 1
+
+    def leg(self, index: int) -> tuple[tuple[float, float, float], tuple[float, float, float], float]:
+        """Start, unit direction and length of the leg that ends at vertex ``index``."""
+        a = self.vertices[index - 1]
+        b = self.vertices[index]
+        dn, de, dd = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+        length = math.sqrt(dn * dn + de * de + dd * dd)
+        if length < 1e-9:
+            return a, (0.0, 0.0, 0.0), 0.0
+        return a, (dn / length, de / length, dd / length), length
+
+
+def build_route(
+    start_ned_m: Sequence[float],
+    waypoints: Sequence[Waypoint],
+    default_radius_m: float = DEFAULT_ACCEPTANCE_RADIUS_M,
+) -> Route:
+    """The route from ``start_ned_m`` through ``waypoints``."""
+    vertices = [tuple(float(c) for c in start_ned_m)]
+    yaw: list[float | None] = [None]
+    radius = [default_radius_m]
+    hold = [0.0]
+    speed: list[float | None] = [None]
+    seq = [-1]
+    for wp in waypoints:
+        vertices.append(tuple(float(c) for c in wp.position_ned_m))
+        yaw.append(wp.yaw_rad)
+        radius.append(wp.acceptance_radius_m or default_radius_m)
+        hold.append(wp.hold_s)
+        speed.append(wp.speed_mps)
+        seq.append(wp.seq)
+    return Route(tuple(vertices), tuple(yaw), tuple(radius), tuple(hold), tuple(speed), tuple(seq))

@@ -1,0 +1,126 @@
+"""Seed 000 trajectory loop (``lelkov``): PD on the waypoint error with relative velocity
+limits (eqs. 6-7), the errata of DESIGN.md section 6 applied:
+
+* 11 - eq. 6's heading output is a rate; it is integrated into a heading reference, and
+  every heading error is wrapped to [-pi, pi).
+* 12 - eq. 6's ``-k_d de/dt`` is positive velocity feedback (de/dt = -v for a fixed goal);
+  we use the usual PD sign, derivative on the measurement: ``k_p e - k_d v``.
+* 13 - eq. 7 is dimensionless as printed; read as ``|v_i| <= v_max |L_i| / L``.
+* 14 - a waypoint is reached inside its acceptance radius or on crossing the plane through
+  it normal to the leg; each eq. 7 limit has a floor so that a leg along one axis still
+  corrects the error across it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from hexlink.control.backstepping import VelocityCommand
+from hexlink.control.route import Route
+from hexlink.geometry import quat_to_euler, wrap_pi
+from hexlink.state import VehicleState
+
+__all__ = ["LelkovGains", "GuidanceMemory", "initial_guidance_memory", "lelkov_guidance_step", "advance"]
+
+
+@dataclass(frozen=True)
+class LelkovGains:
+    """Seed 000, Section 4; v_max of eq. 7 and the floor of erratum 14."""
+
+    kpx: float = 0.45
+    kpy: float = 0.7
+    kpz: float = 1.3
+    kph: float = 3.4
+    kdx: float = 0.1
+    kdy: float = 0.1
+    kdz: float = 0.1
+    kdh: float = 0.2
+    max_speed_mps: float = 3.0
+    limit_floor_fraction: float = 0.05  # of max_speed_mps
+    keep_direction: bool = False  # eq. 7 by a common scale (True) or per-axis clipping (paper)
+
+
+class GuidanceMemory(NamedTuple):
+    """Progress along the route and the heading reference, rad."""
+
+    index: int  # vertex being flown to
+    yaw_ref: float
+    hold_until_s: float  # < 0: not holding
+    done: bool
+
+
+def initial_guidance_memory(route: Route, state: VehicleState) -> GuidanceMemory:
+    _, _, yaw = quat_to_euler(state.quaternion)
+    return GuidanceMemory(min(1, route.last), yaw, -1.0, route.last == 0)
+
+
+def _arrived(route: Route, index: int, position) -> bool:
+    """Erratum 14: inside the acceptance radius, or past the plane through the vertex."""
+    b = route.vertices[index]
+    rn, re, rd = position[0] - b[0], position[1] - b[1], position[2] - b[2]
+    if rn * rn + re * re + rd * rd <= route.radius_m[index] ** 2:
+        return True
+    _, t, length = route.leg(index)
+    return length > 0.0 and rn * t[0] + re * t[1] + rd * t[2] >= 0.0
+
+
+def advance(route: Route, memory: GuidanceMemory, position, time_s: float, arrived) -> GuidanceMemory:
+    """Move to the next vertex when the current one is reached and its hold has elapsed."""
+    index, yaw_ref, hold_until, done = memory
+    while not done and arrived(route, index, position):
+        if route.hold_s[index] > 0.0:
+            if hold_until < 0.0:
+                hold_until = time_s + route.hold_s[index]
+            if time_s < hold_until:
+                break
+        hold_until = -1.0
+        if index == route.last:
+            done = True
+        else:
+            index += 1
+    return GuidanceMemory(index, yaw_ref, hold_until, done)
+
+
+def lelkov_guidance_step(
+    state: VehicleState, route: Route, memory: GuidanceMemory, gains: LelkovGains, dt_s: float
+) -> tuple[VelocityCommand, GuidanceMemory]:
+    """Eqs. 6-7: desired velocities and heading rate towards the current waypoint."""
+    position = state.position_ned_m
+    memory = advance(route, memory, position, state.time_s, _arrived)
+    index = memory.index
+    goal = route.vertices[index]
+    vn, ve, vd = state.velocity_ned_mps
+    _, t, length = route.leg(index)
+    vmax = route.speed_mps[index] or gains.max_speed_mps
+    floor = gains.limit_floor_fraction * vmax
+    lim_n = max(vmax * abs(t[0]), floor)
+    lim_e = max(vmax * abs(t[1]), floor)
+    lim_d = max(vmax * abs(t[2]), floor)
+    vn_d = gains.kpx * (goal[0] - position[0]) - gains.kdx * vn
+    ve_d = gains.kpy * (goal[1] - position[1]) - gains.kdy * ve
+    vd_d = gains.kpz * (goal[2] - position[2]) - gains.kdz * vd
+    if gains.keep_direction:
+        # Eq. 7 met by one common scale: the command keeps pointing where the PD law says.
+        scale = min(1.0, lim_n / max(abs(vn_d), 1e-12), lim_e / max(abs(ve_d), 1e-12),
+                    lim_d / max(abs(vd_d), 1e-12))
+        vn_d, ve_d, vd_d = vn_d * scale, ve_d * scale, vd_d * scale
+    else:
+        vn_d = max(-lim_n, min(lim_n, vn_d))
+        ve_d = max(-lim_e, min(lim_e, ve_d))
+        vd_d = max(-lim_d, min(lim_d, vd_d))
+
+    # Heading (eq. 6, errata 11 and 12): a rate from the wrapped error, integrated.
+    _, _, yaw = quat_to_euler(state.quaternion)
+    yaw_goal = route.yaw_goal_rad[index]
+    if yaw_goal is None:
+        yaw_goal = memory.yaw_ref
+    yaw_rate_body = state.body_rates_radps[2]
+    yaw_rate_d = gains.kph * wrap_pi(yaw_goal - yaw) - gains.kdh * yaw_rate_body
+    yaw_ref = wrap_pi(memory.yaw_ref + yaw_rate_d * dt_s)
+    return (
+        VelocityCommand((vn_d, ve_d, vd_d), yaw_ref, yaw_rate_d),
+        memory._replace(yaw_ref=yaw_ref),
+    )
+

@@ -1,0 +1,471 @@
+"""The vehicle side of the MAVLink mission protocol, sans-IO (STYLE.md, after h11).
+
+:class:`MissionTransfer` takes received pymavlink messages and the time, and returns the
+replies to send; it never touches a socket or a clock. ``handle(msg, now_s)`` answers one
+message, ``tick(now_s)`` repeats unanswered item requests and ends abandoned uploads. What
+the vehicle layer must act on (a new mission, a clear, a new current item, a failed upload)
+is appended to :attr:`MissionTransfer.events` and drained with ``pop_events()``.
+
+What ground stations need from this (MAVLINK.md, "Mission protocol, vehicle side"):
+
+- Upload: MISSION_COUNT -> MISSION_REQUEST_INT for 0..N-1 -> MISSION_ACK ACCEPTED. Items
+  come as MISSION_ITEM_INT (x/y scaled by 1e7 in global frames, 1e4 in local frames) or as
+  legacy MISSION_ITEM (float). The committed mission changes only at the final ACCEPTED.
+- Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then any MISSION_REQUEST_INT or
+  MISSION_REQUEST is served on its own, in any order; no closing ACK is awaited.
+- Only mission_type 0 is stored; fence and rally lists are empty and refuse uploads.
+
+Every reply that has a target is addressed to the system/component that sent the message
+it answers, so several ground stations can talk to the vehicle at once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from hexlink.mission import validate as _validate
+from hexlink.mission.items import GLOBAL_FRAMES, LOCAL_FRAMES, MissionItem
+from hexlink.mission.validate import ItemProblem, validate_item
+
+__all__ = [
+    "MISSION_TYPE_ALL",
+    "MISSION_TYPE_FENCE",
+    "MISSION_TYPE_MISSION",
+    "MISSION_TYPE_RALLY",
+    "Event",
+    "MissionTransfer",
+    "item_from_message",
+    "item_to_message",
+]
+
+MISSION_TYPE_MISSION = 0
+MISSION_TYPE_FENCE = 1
+MISSION_TYPE_RALLY = 2
+MISSION_TYPE_ALL = 255  # only meaningful in MISSION_CLEAR_ALL
+
+# Lists the vehicle has but keeps empty: asked for on connect by MAVProxy.
+_EMPTY_TYPES = frozenset({MISSION_TYPE_FENCE, MISSION_TYPE_RALLY})
+
+Event = tuple[Any, ...]
+"""``("committed", n)``, ``("cleared",)``, ``("current", seq)`` or
+``("upload_failed", result, message)`` with a MAV_MISSION_RESULT and one sentence."""
+
+_INT32_MIN = -(2**31)
+_INT32_MAX = 2**31 - 1
+
+_GLOBAL_SCALE = 1e7  # MISSION_ITEM_INT x/y: degrees * 1e7
+_LOCAL_SCALE = 1e4  # MISSION_ITEM_INT x/y: metres * 1e4
+
+# Download frames. MAVSDK's download only takes waypoints in frame 6, so relative items go
+# back in 6; MISSION_ITEM (float) carries the float form of the same frame.
+_INT_FRAME = {0: 5, 5: 5, 3: 6, 6: 6, 10: 11, 11: 11}
+_FLOAT_FRAME = {0: 0, 5: 0, 3: 3, 6: 3, 10: 10, 11: 10}
+
+class _Peer(NamedTuple):
+    """A ground station, as the system/component ids of the messages it sends."""
+
+    system: int
+    component: int
+
+    def __str__(self) -> str:
+        return f"{self.system}/{self.component}"
+
+
+@dataclass
+class _Upload:
+    """An upload in progress: who sends it, what arrived so far, and the retry clock."""
+
+    peer: _Peer
+    count: int
+    mission_type: int
+    deadline_s: float
+    items: list[MissionItem] = field(default_factory=list)
+    retries: int = 0
+
+    @property
+    def expected_seq(self) -> int:
+        return len(self.items)
+
+
+def _int_scale(frame: int) -> float:
+    """The MISSION_ITEM_INT x/y scale of a frame (1 for frames whose x/y are plain params)."""
+    if frame in GLOBAL_FRAMES:
+        return _GLOBAL_SCALE
+    if frame in LOCAL_FRAMES:
+        return _LOCAL_SCALE
+    return 1.0
+
+
+def _to_int32(value: float) -> int:
+    """Round into an int32 field; non-finite values (unused x/y of RTL, say) become 0."""
+    if not math.isfinite(value):
+        return 0
+    return max(_INT32_MIN, min(_INT32_MAX, round(value)))
+
+
+def item_from_message(msg: mavlink2.MAVLink_message) -> MissionItem:
+    """A MISSION_ITEM_INT or MISSION_ITEM as a :class:`MissionItem` (float degrees/metres).
+
+    Integer x/y are divided by their frame's scale, which is exact in the sense that
+    :func:`item_to_message` gives back the same integers. NaN params stay NaN.
+    """
+    if msg.get_type() == "MISSION_ITEM_INT":
+        scale = _int_scale(msg.frame)
+        x, y = msg.x / scale, msg.y / scale
+    else:
+        x, y = float(msg.x), float(msg.y)
+    return MissionItem(
+        command=msg.command,
+        frame=msg.frame,
+        x=x,
+        y=y,
+        z=float(msg.z),
+        param1=float(msg.param1),
+        param2=float(msg.param2),
+        param3=float(msg.param3),
+        param4=float(msg.param4),
+        autocontinue=bool(msg.autocontinue),
+    )
+
+
+def item_to_message(
+    item: MissionItem,
+    seq: int,
+    *,
+    target: tuple[int, int],
+    current: bool = False,
+    as_int: bool = True,
+) -> mavlink2.MAVLink_message:
+    """A stored item as MISSION_ITEM_INT (``as_int``) or MISSION_ITEM for ``target``.
+
+    Global frames go out in their INT form (5, 6, 11) in MISSION_ITEM_INT and in their
+    float form (0, 3, 10) in MISSION_ITEM; local and other frames go out unchanged.
+    """
+    params = (item.param1, item.param2, item.param3, item.param4)
+    if as_int:
+        scale = _int_scale(item.frame)
+        frame = _INT_FRAME.get(item.frame, item.frame)
+        return mavlink2.MAVLink_mission_item_int_message(
+            target[0], target[1], seq, frame, item.command, int(current), int(item.autocontinue),
+            *params, _to_int32(item.x * scale), _to_int32(item.y * scale), item.z,
+            MISSION_TYPE_MISSION,
+        )
+    frame = _FLOAT_FRAME.get(item.frame, item.frame)
+    return mavlink2.MAVLink_mission_item_message(
+        target[0], target[1], seq, frame, item.command, int(current), int(item.autocontinue),
+        *params, item.x, item.y, item.z, MISSION_TYPE_MISSION,
+    )
+
+
+def _item_problem(item: MissionItem, seq: int) -> ItemProblem | None:
+    """Why an uploaded item is refused, with the result code as it goes on the wire."""
+    problem = validate_item(item, seq)
+    if problem is not None:
+        return problem
+    return _int_form_problem(item, seq)
+
+
+def _int_form_problem(item: MissionItem, seq: int) -> ItemProblem | None:
+    """Refuse a local item too far out for MISSION_ITEM_INT (about 214 km), so that every
+    stored item can be downloaded as it was sent; validate.py only checks finiteness."""
+    if item.frame not in LOCAL_FRAMES:
+        return None
+    for value, code, axis in (
+        (item.x, mavlink2.MAV_MISSION_INVALID_PARAM5_X, "x"),
+        (item.y, mavlink2.MAV_MISSION_INVALID_PARAM6_Y, "y"),
+    ):
+        if math.isfinite(value) and not _INT32_MIN <= round(value * _LOCAL_SCALE) <= _INT32_MAX:
+            return ItemProblem(seq, code, f"mission item {seq} has {axis} {value} m, beyond 214 km")
+    return None
+
+
+def _mission_type(msg: mavlink2.MAVLink_message) -> int:
+    # An extension field: a MAVLink 1 sender leaves it out, which means the mission.
+    return getattr(msg, "mission_type", MISSION_TYPE_MISSION)
+
+
+class MissionTransfer:
+    """The vehicle's mission store and its MAVLink transfer state machine.
+
+    Parameters
+    ----------
+    capacity : int
+        Most items a mission may have; a larger MISSION_COUNT is answered NO_SPACE.
+    system_id, component_id : int
+        Ours: messages addressed to another system or component are ignored.
+    retry_s : float
+        Seconds before an unanswered MISSION_REQUEST_INT is sent again.
+    max_retries : int
+        Repeats of one request before the upload is given up: with the defaults a request
+        goes out at t, t+1, ..., t+5 s and the upload ends with OPERATION_CANCELLED at t+6 s.
+
+    Attributes
+    ----------
+    events : list of Event
+        What happened, oldest first; the vehicle layer drains it with :meth:`pop_events`.
+    mission_state : int or None
+        MISSION_STATE_* that the vehicle layer keeps up to date for MISSION_CURRENT; None
+        reports NO_MISSION for an empty mission and NOT_STARTED otherwise.
+    """
+
+    def __init__(
+        self,
+        capacity: int = 1000,
+        system_id: int = 1,
+        component_id: int = 1,
+        retry_s: float = 1.0,
+        max_retries: int = 5,
+    ) -> None:
+        self.capacity = capacity
+        self.system_id = system_id
+        self.component_id = component_id
+        self.retry_s = retry_s
+        self.max_retries = max_retries
+        self.events: list[Event] = []
+        self.mission_state: int | None = None
+        self._mission: tuple[MissionItem, ...] = ()
+        self._current_seq = 0
+        self._upload: _Upload | None = None
+        self._handlers: dict[str, Callable[[Any, _Peer, float], list]] = {
+            "MISSION_COUNT": self._on_count,
+            "MISSION_ITEM_INT": self._on_item,
+            "MISSION_ITEM": self._on_item,
+            "MISSION_REQUEST_LIST": self._on_request_list,
+            "MISSION_REQUEST_INT": self._on_request,
+            "MISSION_REQUEST": self._on_request,
+            "MISSION_ACK": self._on_ack,
+            "MISSION_CLEAR_ALL": self._on_clear_all,
+            "MISSION_SET_CURRENT": self._on_set_current,
+            "MISSION_WRITE_PARTIAL_LIST": self._on_partial_list,
+            "MISSION_REQUEST_PARTIAL_LIST": self._on_partial_list,
+        }
+
+    # -- state ---------------------------------------------------------------------------
+
+    @property
+    def mission(self) -> tuple[MissionItem, ...]:
+        """The committed mission: what the vehicle flies and what a download returns."""
+        return self._mission
+
+    @property
+    def current_seq(self) -> int:
+        """Index of the current item (0 for a new or empty mission)."""
+        return self._current_seq
+
+    @property
+    def upload_in_progress(self) -> bool:
+        """True between an accepted MISSION_COUNT and the upload's final ACK."""
+        return self._upload is not None
+
+    def pop_events(self) -> list[Event]:
+        """Return the events so far, oldest first, and forget them."""
+        events, self.events = self.events, []
+        return events
+
+    def mission_current_message(self) -> mavlink2.MAVLink_message:
+        """MISSION_CURRENT as it stands, for replies and the vehicle's 1 Hz stream."""
+        state = self.mission_state
+        if state is None:
+            state = (mavlink2.MISSION_STATE_NOT_STARTED if self._mission
+                     else mavlink2.MISSION_STATE_NO_MISSION)
+        return mavlink2.MAVLink_mission_current_message(
+            self._current_seq, len(self._mission), state, 0
+        )
+
+    # -- inputs --------------------------------------------------------------------------
+
+    def handle(self, msg: mavlink2.MAVLink_message, now_s: float) -> list[mavlink2.MAVLink_message]:
+        """Answer one received message; returns the replies to send (often none)."""
+        handler = self._handlers.get(msg.get_type())
+        if handler is None or not self._addressed_to_us(msg):
+            return []
+        return handler(msg, _Peer(msg.get_srcSystem(), msg.get_srcComponent()), now_s)
+
+    def tick(self, now_s: float) -> list[mavlink2.MAVLink_message]:
+        """Repeat an unanswered item request, or give the upload up after ``max_retries``.
+
+        One step per call whatever the gap since the last: a late tick repeats the request
+        once rather than failing the upload outright.
+        """
+        upload = self._upload
+        if upload is None or now_s < upload.deadline_s:
+            return []
+        if upload.retries >= self.max_retries:
+            return self._fail(
+                mavlink2.MAV_MISSION_OPERATION_CANCELLED,
+                f"mission upload from {upload.peer} abandoned: item {upload.expected_seq} "
+                f"never came after {upload.retries + 1} requests",
+            )
+        upload.retries += 1
+        upload.deadline_s = now_s + self.retry_s
+        return [self._request(upload)]
+
+    def _addressed_to_us(self, msg: mavlink2.MAVLink_message) -> bool:
+        # 0 is broadcast. Messages without a target (none of ours) count as broadcast.
+        system = getattr(msg, "target_system", 0)
+        component = getattr(msg, "target_component", 0)
+        return system in (0, self.system_id) and component in (0, self.component_id)
+
+    # -- upload --------------------------------------------------------------------------
+
+    def _on_count(self, msg: Any, peer: _Peer, now_s: float) -> list:
+        mission_type = _mission_type(msg)
+        if mission_type != MISSION_TYPE_MISSION:
+            # Fence and rally uploads are refused; they leave a mission upload alone.
+            return [_ack(peer, mavlink2.MAV_MISSION_UNSUPPORTED, mission_type)]
+        replies = self._supersede(peer, "a new MISSION_COUNT")
+        count = msg.count
+        if count == 0:
+            self._clear()
+            replies.append(_ack(peer, mavlink2.MAV_MISSION_ACCEPTED, mission_type))
+        elif count > self.capacity:
+            self.events.append((
+                "upload_failed", mavlink2.MAV_MISSION_NO_SPACE,
+                f"mission of {count} items refused: hexlink holds at most {self.capacity}",
+            ))
+            replies.append(_ack(peer, mavlink2.MAV_MISSION_NO_SPACE, mission_type))
+        else:
+            self._upload = _Upload(peer, count, mission_type, now_s + self.retry_s)
+            replies.append(self._request(self._upload))
+        return replies
+
+    def _on_item(self, msg: Any, peer: _Peer, now_s: float) -> list:
+        upload = self._upload
+        if upload is None or peer != upload.peer or _mission_type(msg) != upload.mission_type:
+            return []  # not part of the transfer under way
+        seq = msg.seq
+        if seq < upload.expected_seq:
+            return []  # a repeat of an item we have: the first copy stands
+        if seq > upload.expected_seq:
+            # Ask again for the one we need. The retry clock is left alone, so a peer that
+            # only ever sends the wrong item still has its upload ended in time.
+            return [self._request(upload)]
+        item = item_from_message(msg)
+        problem = _item_problem(item, seq)
+        if problem is not None:
+            return self._fail(problem.result, problem.message)
+        upload.items.append(item)
+        if upload.expected_seq == upload.count:
+            return self._commit()
+        upload.retries = 0
+        upload.deadline_s = now_s + self.retry_s
+        return [self._request(upload)]
+
+    def _on_ack(self, msg: Any, peer: _Peer, now_s: float) -> list:
+        # Ground stations ack downloads (or not: MAVProxy never does), and nothing waits for
+        # that. An error ACK from the uploader is how it cancels its upload.
+        upload = self._upload
+        if (upload is not None and peer == upload.peer
+                and _mission_type(msg) == upload.mission_type
+                and msg.type != mavlink2.MAV_MISSION_ACCEPTED):
+            self._upload = None
+            self.events.append((
+                "upload_failed", mavlink2.MAV_MISSION_OPERATION_CANCELLED,
+                f"mission upload cancelled by {peer} (MISSION_ACK {msg.type})",
+            ))
+        return []
+
+    def _supersede(self, peer: _Peer, cause: str) -> list:
+        """End the upload under way, if any, because of ``cause`` from ``peer``.
+
+        A peer that restarts its own upload needs no word; another peer whose upload is
+        cut off gets OPERATION_CANCELLED at once instead of waiting for its timeout.
+        """
+        upload, self._upload = self._upload, None
+        if upload is None or upload.peer == peer:
+            return []
+        self.events.append((
+            "upload_failed", mavlink2.MAV_MISSION_OPERATION_CANCELLED,
+            f"mission upload from {upload.peer} cancelled by {cause} from {peer}",
+        ))
+        return [_ack(upload.peer, mavlink2.MAV_MISSION_OPERATION_CANCELLED, upload.mission_type)]
+
+    def _fail(self, result: int, message: str) -> list:
+        """End the upload under way with an error ACK; the committed mission stays."""
+        upload, self._upload = self._upload, None
+        assert upload is not None
+        self.events.append(("upload_failed", result, message))
+        return [_ack(upload.peer, result, upload.mission_type)]
+
+    def _commit(self) -> list:
+        """The last item arrived: the new mission replaces the old one, here and only here."""
+        upload, self._upload = self._upload, None
+        assert upload is not None
+        self._mission = tuple(upload.items)
+        self._current_seq = 0
+        self.events.append(("committed", len(self._mission)))
+        return [_ack(upload.peer, mavlink2.MAV_MISSION_ACCEPTED, upload.mission_type)]
+
+    def _request(self, upload: _Upload) -> mavlink2.MAVLink_message:
+        # Always the INT form: MAVSDK refuses the old MISSION_REQUEST.
+        return mavlink2.MAVLink_mission_request_int_message(
+            upload.peer.system, upload.peer.component, upload.expected_seq, upload.mission_type
+        )
+
+    # -- download ------------------------------------------------------------------------
+
+    def _on_request_list(self, msg: Any, peer: _Peer, now_s: float) -> list:
+        mission_type = _mission_type(msg)
+        if mission_type == MISSION_TYPE_MISSION:
+            count = len(self._mission)
+        elif mission_type in _EMPTY_TYPES:
+            count = 0
+        else:
+            return [_ack(peer, mavlink2.MAV_MISSION_UNSUPPORTED, mission_type)]
+        return [mavlink2.MAVLink_mission_count_message(peer.system, peer.component, count,
+                                                       mission_type)]
+
+    def _on_request(self, msg: Any, peer: _Peer, now_s: float) -> list:
+        # Each request stands alone: no download state, so any order and repeats are fine.
+        mission_type = _mission_type(msg)
+        items = self._mission if mission_type == MISSION_TYPE_MISSION else ()
+        seq = msg.seq
+        if not 0 <= seq < len(items):
+            return [_ack(peer, mavlink2.MAV_MISSION_INVALID_SEQUENCE, mission_type)]
+        return [item_to_message(
+            items[seq], seq, target=peer, current=seq == self._current_seq,
+            as_int=msg.get_type() == "MISSION_REQUEST_INT",
+        )]
+
+    def _on_partial_list(self, msg: Any, peer: _Peer, now_s: float) -> list:
+        # Partial writes would break atomic commits, and nobody we serve reads partially.
+        return [_ack(peer, mavlink2.MAV_MISSION_UNSUPPORTED, _mission_type(msg))]
+
+    # -- clear and current ---------------------------------------------------------------
+
+    def _on_clear_all(self, msg: Any, peer: _Peer, now_s: float) -> list:
+        mission_type = _mission_type(msg)
+        if mission_type in (MISSION_TYPE_MISSION, MISSION_TYPE_ALL):
+            # A clear also ends an upload under way, which would otherwise bring a mission
+            # back right after the user asked for none.
+            replies = self._supersede(peer, "MISSION_CLEAR_ALL")
+            self._clear()
+        elif mission_type in _EMPTY_TYPES:
+            replies = []  # already empty: clearing them succeeds trivially
+        else:
+            return [_ack(peer, mavlink2.MAV_MISSION_UNSUPPORTED, mission_type)]
+        replies.append(_ack(peer, mavlink2.MAV_MISSION_ACCEPTED, mission_type))
+        return replies
+
+    def _clear(self) -> None:
+        self._mission = ()
+        self._current_seq = 0
+        self.events.append(("cleared",))
+
+    def _on_set_current(self, msg: Any, peer: _Peer, now_s: float) -> list:
+        # Out of range changes nothing, but is still answered with the seq in force, so the
+        # ground station sees at once that its request did not take.
+        if 0 <= msg.seq < len(self._mission):
+            self._current_seq = msg.seq
+            self.events.append(("current", msg.seq))
+        return [self.mission_current_message()]
+
+
+def _ack(peer: _Peer, result: int, mission_type: int) -> mavlink2.MAVLink_message:
+    return mavlink2.MAVLink_mission_ack_message(peer.system, peer.component, result,
+                                                mission_type)

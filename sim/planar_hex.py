@@ -1,0 +1,177 @@
+"""Seed 000 planar hexrotor dynamics: eq. 1 / eq. 5 with the errata of DESIGN.md section 6.
+
+State (eq. 2, the paper's order), plain floats::
+
+    x = [n, vn, e, ve, d, vd, yaw, yaw_rate, pitch, pitch_rate, roll, roll_rate]
+
+NED metres and m/s; ZYX Euler angles (psi, theta, gamma) and their time derivatives in
+rad and rad/s. The angular equations of eq. 5 drive the Euler angles' second derivatives
+directly (the paper's model); :func:`to_vehicle_state` converts to quaternion and body rates
+with the exact kinematics so that every consumer sees the same :class:`VehicleState`.
+
+Input ``u``: the six motor thrusts in newtons, motors at azimuth 30 + 60 (i - 1) deg
+(eq. 34's geometry; erratum 6).
+
+Errata applied (numbers as in DESIGN.md section 6):
+
+* 5 - heading uses I_z, roll I_x; the roll gyroscopic term divides by I_x.
+* 6 - roll arm from eq. 34 (l_r/2 and l_r), not sqrt(3)/2 l_r.
+* 8 - moment coefficients C_Rz S_a, C_Ry S_a, C_Rx S_a as eq. 1 writes them.
+* 9 - the velocity-product terms m (theta_dot z_dot - ...) of eq. 1 are not forces in an
+  inertial frame; off unless ``PlanarPlantConfig.velocity_product_terms``.
+* 16 (ours) - eq. 1 writes every aerodynamic force as W_a^2 along a fixed body axis, which
+  pushes the same way whatever the direction of flight. We read it as per-axis quadratic
+  drag on the body components of airspeed, F_i = 1/2 rho C_Ti S_i u_i |u_i| (C_Ti < 0, so
+  it opposes motion), and the moments likewise on the rotation speed at the arm,
+  M = 1/2 rho C_R S_a l_r (l_r w)|l_r w| with eq. 1's arm factors (1/2, sqrt(3)/4, 1/2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from hexlink.airframe import PlanarHexParams
+from hexlink.geometry import euler_rates_to_body_rates, euler_to_quat
+from hexlink.state import VehicleState
+from sim.integrate import rk4_step
+from sim.motors import clamp_thrusts
+from sim.wind import CALM, Wind
+
+__all__ = [
+    "PlanarPlantConfig",
+    "STATE_SIZE",
+    "derivative",
+    "initial_state",
+    "step",
+    "apply_ground",
+    "to_vehicle_state",
+    "motor_moments",
+]
+
+STATE_SIZE = 12
+_SQRT3_2 = math.sqrt(3.0) / 2.0
+_SQRT3_4 = math.sqrt(3.0) / 4.0
+
+
+@dataclass(frozen=True)
+class PlanarPlantConfig:
+    """Everything the plant's derivative needs besides state and input."""
+
+    airframe: PlanarHexParams = field(default_factory=PlanarHexParams)
+    wind: Wind = CALM
+    velocity_product_terms: bool = False  # erratum 9: off by default, kept for study
+
+
+def motor_moments(t, params: PlanarHexParams) -> tuple[float, float, float, float]:
+    """Eq. 3 / eq. 34: total thrust U1 (N) and the heading, pitch and roll moments U2..U4 (N m)."""
+    t1, t2, t3, t4, t5, t6 = t
+    lr = params.arm_m
+    u1 = t1 + t2 + t3 + t4 + t5 + t6
+    u2 = params.yaw_moment_arm_m * (t1 - t2 + t3 - t4 + t5 - t6)
+    u3 = _SQRT3_2 * lr * (t1 - t3 - t4 + t6)
+    u4 = lr * (0.5 * (t4 + t6 - t1 - t3) + (t5 - t2))
+    return u1, u2, u3, u4
+
+
+def derivative(t_s: float, x, u, config: PlanarPlantConfig) -> list[float]:
+    """dx/dt of eq. 5 (seed 000) with errata 5, 6, 8, 9 and our drag reading 16.
+
+    ``u`` are six motor thrusts in N, already within the motor limits.
+    """
+    p = config.airframe
+    _, vn, _, ve, _, vd, yaw, yaw_rate, pitch, pitch_rate, roll, roll_rate = x
+    t1, t2, t3, t4, t5, t6 = u
+    m = p.mass_kg
+    u1, u2, u3, u4 = motor_moments(u, p)
+    kt = p.thrust_coeff_n_per_radps2
+    # Gyroscopic term G_r of eq. 1: rotor speeds from thrust, odd rotors spin the other way.
+    gr = (
+        -math.sqrt(t1 / kt) + math.sqrt(t2 / kt) - math.sqrt(t3 / kt)
+        + math.sqrt(t4 / kt) - math.sqrt(t5 / kt) + math.sqrt(t6 / kt)
+    )
+
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cr, sr = math.cos(roll), math.sin(roll)
+    # Body-to-NED rotation (ZYX), columns = body axes in NED.
+    r00, r01, r02 = cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr
+    r10, r11, r12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
+    r20, r21, r22 = -sp, cp * sr, cp * cr
+
+    wn, we, wd = config.wind.at(t_s) if config.wind is not CALM else (0.0, 0.0, 0.0)
+    an, ae, ad = vn - wn, ve - we, vd - wd
+    ub = r00 * an + r10 * ae + r20 * ad
+    vb = r01 * an + r11 * ae + r21 * ad
+    wb = r02 * an + r12 * ae + r22 * ad
+    half_rho = 0.5 * p.air_density_kgpm3
+    fx = half_rho * p.force_coeff_x * p.area_x_m2 * ub * abs(ub)
+    fy = half_rho * p.force_coeff_y * p.area_y_m2 * vb * abs(vb)
+    fz = half_rho * p.force_coeff_z * p.area_z_m2 * wb * abs(wb)
+
+    # Thrust acts along -z_body: the third column of R, times -U1 (eq. 1).
+    acc_n = (-u1 * r02 + r00 * fx + r01 * fy + r02 * fz) / m
+    acc_e = (-u1 * r12 + r10 * fx + r11 * fy + r12 * fz) / m
+    acc_d = p.gravity_mps2 + (-u1 * r22 + r20 * fx + r21 * fy + r22 * fz) / m
+    if config.velocity_product_terms:
+        acc_n += pitch_rate * vd - ve * yaw_rate
+        acc_e += roll_rate * vd - vn * yaw_rate
+        acc_d += pitch_rate * vn - roll_rate * ve
+
+    lr = p.arm_m
+    k_m = half_rho * p.area_moment_m2 * lr * lr * lr
+    a4 = 0.5 * 2.0 * k_m * p.moment_coeff_z * yaw_rate * abs(yaw_rate)
+    a5 = _SQRT3_4 * 2.0 * k_m * p.moment_coeff_y * pitch_rate * abs(pitch_rate)
+    a6 = 0.5 * 2.0 * k_m * p.moment_coeff_x * roll_rate * abs(roll_rate)
+    ix, iy, iz, ir = p.inertia_x_kgm2, p.inertia_y_kgm2, p.inertia_z_kgm2, p.rotor_inertia_kgm2
+    yaw_acc = (u2 + a4 + roll_rate * pitch_rate * (ix - iy)) / iz
+    pitch_acc = (u3 + a5 + yaw_rate * roll_rate * (iz - ix) - ir * roll_rate * gr) / iy
+    roll_acc = (u4 + a6 + pitch_rate * yaw_rate * (iy - iz) + ir * pitch_rate * gr) / ix
+    return [vn, acc_n, ve, acc_e, vd, acc_d, yaw_rate, yaw_acc, pitch_rate, pitch_acc, roll_rate, roll_acc]
+
+
+def initial_state(position_ned_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> list[float]:
+    """At rest, level, at ``position_ned_m`` (landed when down = 0)."""
+    n, e, d = position_ned_m
+    return [n, 0.0, e, 0.0, d, 0.0, yaw_rad, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+def apply_ground(x: list[float], u, config: PlanarPlantConfig) -> list[float]:
+    """The ground at down = 0: the vehicle cannot sink below it and rests on it.
+
+    While the thrust's lifting component does not exceed the weight, a vehicle on the
+    ground is landed: it stands level on its legs, with no velocity (friction) and no
+    rotation. Heading is kept.
+    """
+    if x[4] < 0.0:
+        return x
+    p = config.airframe
+    x[4] = 0.0
+    if x[5] > 0.0:
+        x[5] = 0.0
+    lift = sum(u) * math.cos(x[8]) * math.cos(x[10])
+    if lift <= p.mass_kg * p.gravity_mps2:
+        x[1] = x[3] = x[5] = 0.0
+        x[7] = x[8] = x[9] = x[10] = x[11] = 0.0
+    return x
+
+
+def step(t_s: float, x, u, config: PlanarPlantConfig, dt_s: float) -> list[float]:
+    """Advance one fixed RK4 step with the thrusts ``u`` clamped to the motor limits."""
+    p = config.airframe
+    u = clamp_thrusts(u, p.thrust_min_n, p.thrust_max_n)
+    x = rk4_step(derivative, t_s, x, u, config, dt_s)
+    return apply_ground(x, u, config)
+
+
+def to_vehicle_state(t_s: float, x) -> VehicleState:
+    """The plant state as every controller reads it: NED, quaternion, body rates."""
+    roll, pitch, yaw = x[10], x[8], x[6]
+    rates = euler_rates_to_body_rates(roll, pitch, x[11], x[9], x[7])
+    return VehicleState(
+        t_s,
+        (x[0], x[2], x[4]),
+        (x[1], x[3], x[5]),
+        euler_to_quat(roll, pitch, yaw),
+        rates,
+    )
