@@ -7,7 +7,7 @@ from typing import Sequence
 from hexlink.cli_support import Subcommand, run_cli
 
 COMMANDS = [
-    Subcommand("bench", "hexlink.bench", "measure controller, plant and closed-loop speed",
+    Subcommand("bench", "sim.bench", "measure controller, plant and closed-loop speed",
                "Measure the median time of a controller step and a plant RK4 step, and the "
                "real-time factor of the in-process closed loop, on this machine."),
     Subcommand("report", "hexlink.report", "numbers and plots from a .tlog (ours or another autopilot's)",

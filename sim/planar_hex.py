@@ -42,6 +42,8 @@ __all__ = [
     "PlanarPlantConfig",
     "STATE_SIZE",
     "derivative",
+    "derivative_from_wrench",
+    "rotor_wrench",
     "initial_state",
     "step",
     "apply_ground",
@@ -62,6 +64,22 @@ class PlanarPlantConfig:
     wind: Wind = CALM
     velocity_product_terms: bool = False  # erratum 9: off by default, kept for study
 
+    def __post_init__(self) -> None:
+        # The derivative runs 4000 times per simulated second: flatten what it multiplies.
+        p = self.airframe
+        half_rho = 0.5 * p.air_density_kgpm3
+        k_m = half_rho * p.area_moment_m2 * p.arm_m ** 3
+        object.__setattr__(self, "_k", (
+            p.mass_kg, p.gravity_mps2,
+            half_rho * p.force_coeff_x * p.area_x_m2,
+            half_rho * p.force_coeff_y * p.area_y_m2,
+            half_rho * p.force_coeff_z * p.area_z_m2,
+            k_m * p.moment_coeff_z,  # eq. 1 arm factors: 1/2 heading, sqrt(3)/4 pitch, 1/2 roll,
+            2.0 * _SQRT3_4 * k_m * p.moment_coeff_y,  # on 1/2 rho C S_a l_r^3 w|w| (reading 16)
+            k_m * p.moment_coeff_x,
+            p.inertia_x_kgm2, p.inertia_y_kgm2, p.inertia_z_kgm2, p.rotor_inertia_kgm2,
+        ))
+
 
 def motor_moments(t, params: PlanarHexParams) -> tuple[float, float, float, float]:
     """Eq. 3 / eq. 34: total thrust U1 (N) and the heading, pitch and roll moments U2..U4 (N m)."""
@@ -74,22 +92,32 @@ def motor_moments(t, params: PlanarHexParams) -> tuple[float, float, float, floa
     return u1, u2, u3, u4
 
 
+def rotor_wrench(u, params: PlanarHexParams) -> tuple[float, float, float, float, float]:
+    """U1..U4 of eq. 3 and the gyroscopic G_r of eq. 1 (rad/s) for six thrusts."""
+    t1, t2, t3, t4, t5, t6 = u
+    kt = params.thrust_coeff_n_per_radps2
+    # Rotor speeds from thrust; odd rotors spin the other way.
+    gr = (
+        -math.sqrt(t1 / kt) + math.sqrt(t2 / kt) - math.sqrt(t3 / kt)
+        + math.sqrt(t4 / kt) - math.sqrt(t5 / kt) + math.sqrt(t6 / kt)
+    )
+    return (*motor_moments(u, params), gr)
+
+
 def derivative(t_s: float, x, u, config: PlanarPlantConfig) -> list[float]:
     """dx/dt of eq. 5 (seed 000) with errata 5, 6, 8, 9 and our drag reading 16.
 
     ``u`` are six motor thrusts in N, already within the motor limits.
     """
-    p = config.airframe
+    return derivative_from_wrench(t_s, x, rotor_wrench(u, config.airframe), config)
+
+
+def derivative_from_wrench(t_s: float, x, wrench, config: PlanarPlantConfig) -> list[float]:
+    """:func:`derivative` with the rotors' ``(U1, U2, U3, U4, G_r)`` already summed: they
+    are constant over an RK4 step, so :func:`step` sums them once, not four times."""
+    m, g, drag_x, drag_y, drag_z, mom_z, mom_y, mom_x, ix, iy, iz, ir = config._k
     _, vn, _, ve, _, vd, yaw, yaw_rate, pitch, pitch_rate, roll, roll_rate = x
-    t1, t2, t3, t4, t5, t6 = u
-    m = p.mass_kg
-    u1, u2, u3, u4 = motor_moments(u, p)
-    kt = p.thrust_coeff_n_per_radps2
-    # Gyroscopic term G_r of eq. 1: rotor speeds from thrust, odd rotors spin the other way.
-    gr = (
-        -math.sqrt(t1 / kt) + math.sqrt(t2 / kt) - math.sqrt(t3 / kt)
-        + math.sqrt(t4 / kt) - math.sqrt(t5 / kt) + math.sqrt(t6 / kt)
-    )
+    u1, u2, u3, u4, gr = wrench
 
     cy, sy = math.cos(yaw), math.sin(yaw)
     cp, sp = math.cos(pitch), math.sin(pitch)
@@ -99,31 +127,30 @@ def derivative(t_s: float, x, u, config: PlanarPlantConfig) -> list[float]:
     r10, r11, r12 = sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr
     r20, r21, r22 = -sp, cp * sr, cp * cr
 
-    wn, we, wd = config.wind.at(t_s) if config.wind is not CALM else (0.0, 0.0, 0.0)
-    an, ae, ad = vn - wn, ve - we, vd - wd
+    if config.wind is CALM:
+        an, ae, ad = vn, ve, vd
+    else:
+        wn, we, wd = config.wind.at(t_s)
+        an, ae, ad = vn - wn, ve - we, vd - wd
     ub = r00 * an + r10 * ae + r20 * ad
     vb = r01 * an + r11 * ae + r21 * ad
     wb = r02 * an + r12 * ae + r22 * ad
-    half_rho = 0.5 * p.air_density_kgpm3
-    fx = half_rho * p.force_coeff_x * p.area_x_m2 * ub * abs(ub)
-    fy = half_rho * p.force_coeff_y * p.area_y_m2 * vb * abs(vb)
-    fz = half_rho * p.force_coeff_z * p.area_z_m2 * wb * abs(wb)
+    fx = drag_x * ub * abs(ub)
+    fy = drag_y * vb * abs(vb)
+    fz = drag_z * wb * abs(wb)
 
     # Thrust acts along -z_body: the third column of R, times -U1 (eq. 1).
     acc_n = (-u1 * r02 + r00 * fx + r01 * fy + r02 * fz) / m
     acc_e = (-u1 * r12 + r10 * fx + r11 * fy + r12 * fz) / m
-    acc_d = p.gravity_mps2 + (-u1 * r22 + r20 * fx + r21 * fy + r22 * fz) / m
+    acc_d = g + (-u1 * r22 + r20 * fx + r21 * fy + r22 * fz) / m
     if config.velocity_product_terms:
         acc_n += pitch_rate * vd - ve * yaw_rate
         acc_e += roll_rate * vd - vn * yaw_rate
         acc_d += pitch_rate * vn - roll_rate * ve
 
-    lr = p.arm_m
-    k_m = half_rho * p.area_moment_m2 * lr * lr * lr
-    a4 = 0.5 * 2.0 * k_m * p.moment_coeff_z * yaw_rate * abs(yaw_rate)
-    a5 = _SQRT3_4 * 2.0 * k_m * p.moment_coeff_y * pitch_rate * abs(pitch_rate)
-    a6 = 0.5 * 2.0 * k_m * p.moment_coeff_x * roll_rate * abs(roll_rate)
-    ix, iy, iz, ir = p.inertia_x_kgm2, p.inertia_y_kgm2, p.inertia_z_kgm2, p.rotor_inertia_kgm2
+    a4 = mom_z * yaw_rate * abs(yaw_rate)
+    a5 = mom_y * pitch_rate * abs(pitch_rate)
+    a6 = mom_x * roll_rate * abs(roll_rate)
     yaw_acc = (u2 + a4 + roll_rate * pitch_rate * (ix - iy)) / iz
     pitch_acc = (u3 + a5 + yaw_rate * roll_rate * (iz - ix) - ir * roll_rate * gr) / iy
     roll_acc = (u4 + a6 + pitch_rate * yaw_rate * (iy - iz) + ir * pitch_rate * gr) / ix
@@ -160,7 +187,7 @@ def step(t_s: float, x, u, config: PlanarPlantConfig, dt_s: float) -> list[float
     """Advance one fixed RK4 step with the thrusts ``u`` clamped to the motor limits."""
     p = config.airframe
     u = clamp_thrusts(u, p.thrust_min_n, p.thrust_max_n)
-    x = rk4_step(derivative, t_s, x, u, config, dt_s)
+    x = rk4_step(derivative_from_wrench, t_s, x, rotor_wrench(u, p), config, dt_s)
     return apply_ground(x, u, config)
 
 

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from hexlink.airframe import PlanarHexParams
-from hexlink.geometry import body_rates_to_euler_rates, quat_to_euler, wrap_pi
+from hexlink.geometry import quat_to_euler, wrap_pi
 from hexlink.state import VehicleState
 
 __all__ = [
@@ -33,6 +33,8 @@ __all__ = [
     "VelocityCommand",
     "LocomotionMemory",
     "LocomotionOutput",
+    "LocomotionConstants",
+    "locomotion_constants",
     "initial_locomotion_memory",
     "locomotion_step",
     "velocity_lag_s",
@@ -119,7 +121,6 @@ class LocomotionMemory(NamedTuple):
     roll_d: float
     pitch_d_rate: float
     roll_d_rate: float
-    rotor_balance: float  # G_r of eq. 1 for the thrusts last commanded, rad/s
     started: bool
 
 
@@ -135,27 +136,90 @@ class LocomotionOutput(NamedTuple):
 
 
 def initial_locomotion_memory() -> LocomotionMemory:
-    return LocomotionMemory((0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0, 0.0, False)
+    return LocomotionMemory((0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0, False)
+
+
+class LocomotionConstants(NamedTuple):
+    """Gains and model numbers the loop multiplies, flattened once per controller.
+
+    The loop runs at 250 Hz; looking these up through two dataclasses every step costs
+    more than the arithmetic.
+    """
+
+    k2: float
+    n2: float
+    k4: float
+    n4: float
+    k6: float
+    k7: float
+    k8: float
+    k9: float
+    k10: float
+    k11: float
+    k12: float
+    sin_max_tilt: float
+    desired_rate_tau_s: float | None
+    mass_kg: float
+    gravity_mps2: float
+    drag_x: float  # 1/2 rho C_T S per axis, N/(m/s)^2 (negative: it opposes motion)
+    drag_y: float
+    drag_z: float
+    moment_x: float  # eq. 1 arm factor times 1/2 rho C_R S_a l_r^3, N m/(rad/s)^2
+    moment_y: float
+    moment_z: float
+    inertia_x: float
+    inertia_y: float
+    inertia_z: float
+    rotor_inertia: float
+    u1_min_n: float
+    u1_max_n: float
+
+
+def locomotion_constants(gains: LocomotionGains, model: PlanarHexParams) -> LocomotionConstants:
+    """Flatten ``gains`` and ``model`` for :func:`locomotion_step`."""
+    g, m = gains, model
+    half_rho = 0.5 * m.air_density_kgpm3
+    k_m = half_rho * m.area_moment_m2 * m.arm_m ** 3
+    weight = m.mass_kg * m.gravity_mps2
+    return LocomotionConstants(
+        g.k2, g.n2, g.k4, g.n4, g.k6, g.k7, g.k8, g.k9, g.k10, g.k11, g.k12,
+        math.sin(g.max_tilt_rad), g.desired_rate_tau_s, m.mass_kg, m.gravity_mps2,
+        half_rho * m.force_coeff_x * m.area_x_m2,
+        half_rho * m.force_coeff_y * m.area_y_m2,
+        half_rho * m.force_coeff_z * m.area_z_m2,
+        k_m * m.moment_coeff_x,
+        2.0 * (math.sqrt(3.0) / 4.0) * k_m * m.moment_coeff_y,
+        k_m * m.moment_coeff_z,
+        m.inertia_x_kgm2, m.inertia_y_kgm2, m.inertia_z_kgm2, m.rotor_inertia_kgm2,
+        0.05 * weight, 6.0 * m.thrust_max_n,
+    )
 
 
 def locomotion_step(
     state: VehicleState,
     command: VelocityCommand,
     memory: LocomotionMemory,
-    gains: LocomotionGains,
-    model: PlanarHexParams,
+    k: LocomotionConstants,
     dt_s: float,
+    rotor_balance_radps: float = 0.0,
 ) -> tuple[LocomotionOutput, LocomotionMemory]:
-    """One step of the locomotion loop (eqs. 8-33 with the errata above)."""
-    g = gains
-    m = model.mass_kg
+    """One step of the locomotion loop (eqs. 8-33 with the errata above).
+
+    ``rotor_balance_radps`` is G_r of eq. 1 for the thrusts last applied (the rotors' net
+    spin), for the gyroscopic terms of eqs. 32-33.
+    """
+    m = k.mass_kg
     roll, pitch, yaw = quat_to_euler(state.quaternion)
-    p, q, r = state.body_rates_radps
-    roll_rate, pitch_rate, yaw_rate = body_rates_to_euler_rates(roll, pitch, p, q, r)
-    vn, ve, vd = state.velocity_ned_mps
     cy, sy = math.cos(yaw), math.sin(yaw)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cr, sr = math.cos(roll), math.sin(roll)
+    # Body rates to Euler rates (geometry.body_rates_to_euler_rates, inlined: same trig).
+    p, q, r = state.body_rates_radps
+    qr = q * sr + r * cr
+    roll_rate = p + qr * sp / cp
+    pitch_rate = q * cr - r * sr
+    yaw_rate = qr / cp
+    vn, ve, vd = state.velocity_ned_mps
 
     # Aerodynamic terms A1..A6 (eq. 4, our drag reading 16) from ground velocity: the
     # companion does not know the wind.
@@ -165,21 +229,19 @@ def locomotion_step(
     ub = r00 * vn + r10 * ve + r20 * vd
     vb = r01 * vn + r11 * ve + r21 * vd
     wb = r02 * vn + r12 * ve + r22 * vd
-    half_rho = 0.5 * model.air_density_kgpm3
-    fx = half_rho * model.force_coeff_x * model.area_x_m2 * ub * abs(ub)
-    fy = half_rho * model.force_coeff_y * model.area_y_m2 * vb * abs(vb)
-    fz = half_rho * model.force_coeff_z * model.area_z_m2 * wb * abs(wb)
+    fx = k.drag_x * ub * abs(ub)
+    fy = k.drag_y * vb * abs(vb)
+    fz = k.drag_z * wb * abs(wb)
     a1 = r00 * fx + r01 * fy + r02 * fz
     a2 = r10 * fx + r11 * fy + r12 * fz
     a3 = r20 * fx + r21 * fy + r22 * fz
-    lr = model.arm_m
-    k_m = half_rho * model.area_moment_m2 * lr * lr * lr
-    a4 = k_m * model.moment_coeff_z * yaw_rate * abs(yaw_rate)
-    a5 = 2.0 * (math.sqrt(3.0) / 4.0) * k_m * model.moment_coeff_y * pitch_rate * abs(pitch_rate)
-    a6 = k_m * model.moment_coeff_x * roll_rate * abs(roll_rate)
+    a4 = k.moment_z * yaw_rate * abs(yaw_rate)
+    a5 = k.moment_y * pitch_rate * abs(pitch_rate)
+    a6 = k.moment_x * roll_rate * abs(roll_rate)
 
     # Measured acceleration: finite difference of velocity between control steps.
-    if memory.started:
+    started = memory.started
+    if started:
         pv = memory.velocity_ned_mps
         acc_n, acc_e = (vn - pv[0]) / dt_s, (ve - pv[1]) / dt_s
     else:
@@ -187,51 +249,52 @@ def locomotion_step(
 
     vn_d, ve_d, vd_d = command.velocity_ned_mps
     # Velocity loops (eqs. 8-16, errata 1 and 2): desired acceleration k z - n * measured.
-    a_n = g.k2 * (vn_d - vn) - g.n2 * acc_n
-    a_e = g.k4 * (ve_d - ve) - g.n4 * acc_e
+    a_n = k.k2 * (vn_d - vn) - k.n2 * acc_n
+    a_e = k.k4 * (ve_d - ve) - k.n4 * acc_e
     # Altitude channel (eq. 33, U1), with the actual tilt.
-    tilt_cos = max(cp * cr, 0.2)
-    u1 = m * (model.gravity_mps2 + a3 / m - g.k6 * (vd_d - vd)) / tilt_cos
-    u1 = min(max(u1, 0.05 * m * model.gravity_mps2), 6.0 * model.thrust_max_n)
+    tilt_cos = cp * cr
+    if tilt_cos < 0.2:
+        tilt_cos = 0.2
+    u1 = (m * k.gravity_mps2 + a3 - m * k.k6 * (vd_d - vd)) / tilt_cos
+    u1 = k.u1_min_n if u1 < k.u1_min_n else k.u1_max_n if u1 > k.u1_max_n else u1
 
     # Thrust direction the horizontal accelerations need (eqs. 15-16), and its inversion
     # to roll and pitch together (erratum 10), tilt limited.
-    ux = m * (a1 / m - a_n) / u1
-    uy = m * (a_e - a2 / m) / u1
-    horizontal = math.hypot(ux, uy)
-    limit = math.sin(g.max_tilt_rad)
+    ux = (a1 - m * a_n) / u1
+    uy = (m * a_e - a2) / u1
+    horizontal = math.sqrt(ux * ux + uy * uy)
+    limit = k.sin_max_tilt
     if horizontal > limit:
         ux *= limit / horizontal
         uy *= limit / horizontal
     roll_d = math.asin(sy * ux + cy * uy)
     pitch_d = math.asin((cy * ux - sy * uy) / math.cos(roll_d))
 
-    # Desired angle rates for eq. 21: filtered finite differences.
-    if memory.started and g.desired_rate_tau_s is not None:
-        alpha = dt_s / (g.desired_rate_tau_s + dt_s)
+    # Desired angle rates for eq. 21: dropped, or filtered finite differences.
+    tau = k.desired_rate_tau_s
+    if started and tau is not None:
+        alpha = dt_s / (tau + dt_s)
         pitch_d_rate = memory.pitch_d_rate + alpha * ((pitch_d - memory.pitch_d) / dt_s - memory.pitch_d_rate)
         roll_d_rate = memory.roll_d_rate + alpha * ((roll_d - memory.roll_d) / dt_s - memory.roll_d_rate)
     else:
         pitch_d_rate = roll_d_rate = 0.0
 
-    ix, iy, iz = model.inertia_x_kgm2, model.inertia_y_kgm2, model.inertia_z_kgm2
-    ir, gr = model.rotor_inertia_kgm2, memory.rotor_balance
+    ix, iy, iz = k.inertia_x, k.inertia_y, k.inertia_z
+    ir_gr = k.rotor_inertia * rotor_balance_radps
     # Attitude channels (eqs. 18-32): z = angle error, z' = its rate error, and the
     # virtual rate error z_next = (desired rate + k z) - rate.
     z9 = pitch_d - pitch
     dz9 = pitch_d_rate - pitch_rate
-    z10 = pitch_d_rate + g.k9 * z9 - pitch_rate
-    u3 = iy * (z9 + g.k9 * dz9 + g.k10 * z10) - a5 - yaw_rate * roll_rate * (iz - ix) + ir * roll_rate * gr
+    z10 = pitch_d_rate + k.k9 * z9 - pitch_rate
+    u3 = iy * (z9 + k.k9 * dz9 + k.k10 * z10) - a5 - yaw_rate * roll_rate * (iz - ix) + ir_gr * roll_rate
     z11 = roll_d - roll
     dz11 = roll_d_rate - roll_rate
-    z12 = roll_d_rate + g.k11 * z11 - roll_rate
-    u4 = ix * (z11 + g.k11 * dz11 + g.k12 * z12) - a6 - pitch_rate * yaw_rate * (iy - iz) - ir * pitch_rate * gr
+    z12 = roll_d_rate + k.k11 * z11 - roll_rate
+    u4 = ix * (z11 + k.k11 * dz11 + k.k12 * z12) - a6 - pitch_rate * yaw_rate * (iy - iz) - ir_gr * pitch_rate
     z7 = wrap_pi(command.yaw_rad - yaw)
     dz7 = command.yaw_rate_radps - yaw_rate
-    z8 = command.yaw_rate_radps + g.k7 * z7 - yaw_rate
-    u2 = iz * (z7 + g.k7 * dz7 + g.k8 * z8) - a4 - roll_rate * pitch_rate * (ix - iy)
+    z8 = command.yaw_rate_radps + k.k7 * z7 - yaw_rate
+    u2 = iz * (z7 + k.k7 * dz7 + k.k8 * z8) - a4 - roll_rate * pitch_rate * (ix - iy)
 
-    new_memory = LocomotionMemory(
-        (vn, ve, vd), pitch_d, roll_d, pitch_d_rate, roll_d_rate, memory.rotor_balance, True
-    )
+    new_memory = LocomotionMemory((vn, ve, vd), pitch_d, roll_d, pitch_d_rate, roll_d_rate, True)
     return LocomotionOutput(u1, u2, u3, u4, roll_d, pitch_d), new_memory

@@ -18,7 +18,7 @@ import numpy as np
 
 from hexlink.airframe import PlanarHexParams
 
-__all__ = ["allocation_matrix", "mixer_matrix", "mix", "mix_saturated"]
+__all__ = ["allocation_matrix", "mixer_matrix", "mix", "mix_saturated", "desaturate"]
 
 
 def allocation_matrix(params: PlanarHexParams) -> np.ndarray:
@@ -62,28 +62,49 @@ def mix_saturated(u1: float, u2: float, u3: float, u4: float, params: PlanarHexP
        range.
     3. The heading moment is scaled down until every thrust fits.
     """
-    low, high = params.thrust_min_n, params.thrust_max_n
-    rows = mixer_matrix(params)
-    rp = [c * u3 + d * u4 for _, _, c, d in rows]
-    spread = max(rp) - min(rp)
+    return desaturate(u1, u2, u3, u4, mixer_matrix(params), params.thrust_min_n, params.thrust_max_n)
+
+
+def desaturate(u1: float, u2: float, u3: float, u4: float, rows, low: float, high: float) -> list[float]:
+    """:func:`mix_saturated` with the mixer rows and limits given (the 250 Hz form)."""
+    r0, r1, r2, r3, r4, r5 = rows
+    exact = [
+        r0[0] * u1 + r0[1] * u2 + r0[2] * u3 + r0[3] * u4,
+        r1[0] * u1 + r1[1] * u2 + r1[2] * u3 + r1[3] * u4,
+        r2[0] * u1 + r2[1] * u2 + r2[2] * u3 + r2[3] * u4,
+        r3[0] * u1 + r3[1] * u2 + r3[2] * u3 + r3[3] * u4,
+        r4[0] * u1 + r4[1] * u2 + r4[2] * u3 + r4[3] * u4,
+        r5[0] * u1 + r5[1] * u2 + r5[2] * u3 + r5[3] * u4,
+    ]
+    if min(exact) >= low and max(exact) <= high:
+        return exact  # the usual case: nothing to give up
+    # Roll/pitch part of each thrust.
+    p0 = r0[2] * u3 + r0[3] * u4
+    p1 = r1[2] * u3 + r1[3] * u4
+    p2 = r2[2] * u3 + r2[3] * u4
+    p3 = r3[2] * u3 + r3[3] * u4
+    p4 = r4[2] * u3 + r4[3] * u4
+    p5 = r5[2] * u3 + r5[3] * u4
+    lo = min(p0, p1, p2, p3, p4, p5)
+    hi = max(p0, p1, p2, p3, p4, p5)
     span = high - low
-    if spread > span:
-        scale = span / spread
-        rp = [v * scale for v in rp]
+    if hi - lo > span:
+        scale = span / (hi - lo)
+        p0, p1, p2, p3, p4, p5 = p0 * scale, p1 * scale, p2 * scale, p3 * scale, p4 * scale, p5 * scale
+        lo, hi = lo * scale, hi * scale
     # Each row's U1 weight is 1/6 (eq. 35 spreads thrust evenly), so a thrust shift is uniform.
-    base = [a * u1 + v for (a, _, _, _), v in zip(rows, rp)]
-    shift = 0.0
-    if min(base) < low:
-        shift = low - min(base)
-    elif max(base) > high:
-        shift = high - max(base)
-    if shift:
-        base = [v + shift for v in base]
-    yaw = [b * u2 for _, b, _, _ in rows]
+    shared = r0[0] * u1
+    if shared + lo < low:
+        shared = low - lo
+    elif shared + hi > high:
+        shared = high - hi
+    base = (p0 + shared, p1 + shared, p2 + shared, p3 + shared, p4 + shared, p5 + shared)
+    yaw = (r0[1] * u2, r1[1] * u2, r2[1] * u2, r3[1] * u2, r4[1] * u2, r5[1] * u2)
     lam = 1.0
     for v, y in zip(base, yaw):
-        if y > 0.0 and v + y > high:
-            lam = min(lam, max(0.0, (high - v) / y))
+        if y > 0.0:
+            if v + y > high:
+                lam = min(lam, max(0.0, (high - v) / y))
         elif y < 0.0 and v + y < low:
             lam = min(lam, max(0.0, (low - v) / y))
     out = [v + lam * y for v, y in zip(base, yaw)]

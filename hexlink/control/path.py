@@ -36,7 +36,8 @@ from hexlink.control.route import Route
 from hexlink.geometry import quat_to_euler, wrap_pi
 from hexlink.state import VehicleState
 
-__all__ = ["PathGains", "PathMemory", "initial_path_memory", "path_guidance_step", "corner_speeds"]
+__all__ = ["PathGains", "PathPlan", "PathMemory", "make_path_plan", "initial_path_memory", "path_guidance_step",
+           "corner_speeds"]
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,29 @@ class PathMemory(NamedTuple):
     integral: tuple[float, float, float]  # ki * integral of the position error, m/s
     yaw_ref: float
     leg_yaw_start: float
-    corner: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class PathPlan:
+    """Everything about a route and the gains that does not change during a flight,
+    computed once (the loop runs at 250 Hz)."""
+
+    route: Route
+    gains: PathGains
+    corner: tuple[float, ...]  # speed allowed at each vertex, m/s
+    cruise: tuple[float, ...]  # cruise speed of the leg ending at each vertex, m/s
+    limits: tuple[tuple[float, float], ...]  # (accel, jerk) along the leg ending at each vertex
+    c1: tuple[float, float, float]  # velocity-response inverse, s
+    c2: tuple[float, float, float]  # s^2
+    c3: tuple[float, float, float]  # s^3
+    k: tuple = ()  # the gains the step multiplies, in _GAIN_ORDER (one unpack beats 20 lookups)
+
+
+_GAIN_ORDER = (
+    "reference_pull_per_s", "brake_accel_fraction", "max_lag_m", "approach_tau_s", "max_accel_mps2",
+    "max_jerk_mps3", "smoothing_tau_s", "position_ki", "vertical_ki", "max_integral_mps", "position_kp",
+    "vertical_kp", "velocity_kd", "max_correction_mps", "feedforward", "max_yaw_rate_radps",
+)
 
 
 def corner_speeds(route: Route, gains: PathGains) -> tuple[float, ...]:
@@ -101,21 +124,41 @@ def _cruise(route: Route, index: int, gains: PathGains) -> float:
     return route.speed_mps[index] or gains.cruise_speed_mps
 
 
+def _leg_limits(t, gains: PathGains) -> tuple[float, float]:
+    """Acceleration and jerk limits along a leg of direction ``t``: an ellipse between the
+    horizontal and vertical limits (a zero-length leg gets the horizontal ones)."""
+    h2 = t[0] * t[0] + t[1] * t[1]
+    v2 = t[2] * t[2]
+    if h2 + v2 == 0.0:
+        return gains.max_accel_mps2, gains.max_jerk_mps3
+    accel = 1.0 / math.sqrt(h2 / gains.max_accel_mps2 ** 2 + v2 / gains.max_vertical_accel_mps2 ** 2)
+    jerk = 1.0 / math.sqrt(h2 / gains.max_jerk_mps3 ** 2 + v2 / gains.max_vertical_jerk_mps3 ** 2)
+    return accel, jerk
+
+
+def make_path_plan(route: Route, gains: PathGains, locomotion_gains: LocomotionGains) -> PathPlan:
+    """Precompute a route's corner speeds, per-leg limits and the feed-forward coefficients."""
+    c1, c2, c3 = velocity_response_inverse(locomotion_gains)
+    n = len(route.vertices)
+    return PathPlan(
+        route,
+        gains,
+        corner_speeds(route, gains),
+        tuple(_cruise(route, i, gains) for i in range(n)),
+        tuple(_leg_limits(route.leg(i)[1], gains) for i in range(n)),
+        c1,
+        c2,
+        c3,
+        tuple(float(getattr(gains, name)) for name in _GAIN_ORDER),
+    )
+
+
 def initial_path_memory(route: Route, state: VehicleState) -> PathMemory:
     _, _, yaw = quat_to_euler(state.quaternion)
     zero = (0.0, 0.0, 0.0)
     p0 = tuple(state.position_ned_m)
     return PathMemory(min(1, route.last), route.last == 0, -1.0, p0, zero, zero, (p0, zero, zero, zero),
-                      zero, yaw, yaw, ())
-
-
-def _vehicle_arrived(route: Route, index: int, position) -> bool:
-    b = route.vertices[index]
-    rel = [p - bi for p, bi in zip(position, b)]
-    if _norm(rel) <= route.radius_m[index]:
-        return True
-    _, t, length = route.leg(index)
-    return length > 0.0 and rel[0] * t[0] + rel[1] * t[1] + rel[2] * t[2] >= 0.0
+                      zero, yaw, yaw)
 
 
 def _approach(gap: float, accel: float, jerk: float, tau: float) -> float:
@@ -127,152 +170,185 @@ def _approach(gap: float, accel: float, jerk: float, tau: float) -> float:
     return min(accel, math.sqrt(2.0 * jerk * gap), gap / tau)
 
 
-def _leg_limits(t, gains: PathGains) -> tuple[float, float]:
-    """Acceleration and jerk limits along a leg of direction ``t``: an ellipse between the
-    horizontal and vertical limits."""
-    h2 = t[0] * t[0] + t[1] * t[1]
-    v2 = t[2] * t[2]
-    accel = 1.0 / math.sqrt(h2 / gains.max_accel_mps2 ** 2 + v2 / gains.max_vertical_accel_mps2 ** 2)
-    jerk = 1.0 / math.sqrt(h2 / gains.max_jerk_mps3 ** 2 + v2 / gains.max_vertical_jerk_mps3 ** 2)
-    return accel, jerk
+def _within(route: Route, index: int, pn: float, pe: float, pd: float, radius: float) -> bool:
+    b = route.vertices[index]
+    dn, de, dd = pn - b[0], pe - b[1], pd - b[2]
+    return dn * dn + de * de + dd * dd <= radius * radius
 
 
-def _norm(v) -> float:
-    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+def _vehicle_arrived(route: Route, index: int, pn: float, pe: float, pd: float) -> bool:
+    """The last waypoint counts as for ``lelkov``: inside its radius or past its plane."""
+    if _within(route, index, pn, pe, pd, route.radius_m[index]):
+        return True
+    b = route.vertices[index]
+    _, t, length = route.legs[index]
+    return length > 0.0 and (pn - b[0]) * t[0] + (pe - b[1]) * t[1] + (pd - b[2]) * t[2] >= 0.0
 
 
-def path_guidance_step(
-    state: VehicleState,
-    route: Route,
-    memory: PathMemory,
-    gains: PathGains,
-    locomotion_gains: LocomotionGains,
-    dt_s: float,
-) -> tuple[VelocityCommand, PathMemory]:
-    """One step of the path-following loop; see the module docstring."""
-    corner = memory.corner or corner_speeds(route, gains)
-    position = state.position_ned_m
+def _advance(plan: PathPlan, memory: PathMemory, pn: float, pe: float, pd: float, lag: float, now_s: float):
+    """Progress: the reference passes vertices; the vehicle must keep up, and holds wait.
+
+    Returns (index, done, hold_until_s, leg_yaw_start).
+    """
+    route, gains = plan.route, plan.gains
     index, done, hold_until = memory.index, memory.done, memory.hold_until_s
-    p_ref, v_ref, a_ref = memory.p_ref, memory.v_ref, memory.a_ref
-    lag = _norm([r - p for r, p in zip(p_ref, position)])
     leg_yaw_start = memory.leg_yaw_start
-
-    # Progress: the reference passes vertices; the vehicle must keep up, and holds wait.
+    p_ref = memory.p_ref
     while not done:
-        a, t, length = route.leg(index)
-        b = route.vertices[index]
-        if index == route.last and route.hold_s[index] <= 0.0 and _vehicle_arrived(route, index, position):
-            done = True  # the last waypoint counts as for ``lelkov``: radius or its plane
+        a, t, length = route.legs[index]
+        hold = route.hold_s[index]
+        if index == route.last and hold <= 0.0 and _vehicle_arrived(route, index, pn, pe, pd):
+            done = True
             break
-        s_ref = sum((r - ai) * ti for r, ai, ti in zip(p_ref, a, t))
-        if length > 0.0 and s_ref < length:
-            break
-        if length == 0.0 and _norm([bi - p for bi, p in zip(b, position)]) > route.radius_m[index]:
+        if length > 0.0:
+            s_ref = (p_ref[0] - a[0]) * t[0] + (p_ref[1] - a[1]) * t[1] + (p_ref[2] - a[2]) * t[2]
+            if s_ref < length:
+                break
+        elif not _within(route, index, pn, pe, pd, route.radius_m[index]):
             break
         if lag > gains.max_lag_m:
             break
-        if route.hold_s[index] > 0.0:
+        if hold > 0.0:
             if hold_until < 0.0:
-                hold_until = state.time_s + route.hold_s[index]
-            if state.time_s < hold_until:
+                hold_until = now_s + hold
+            if now_s < hold_until:
                 break
         hold_until = -1.0
         if index == route.last:
-            if _norm([bi - p for bi, p in zip(b, position)]) > route.radius_m[index]:
+            if not _within(route, index, pn, pe, pd, route.radius_m[index]):
                 break
             done = True
         else:
             index += 1
             leg_yaw_start = memory.yaw_ref
+    return index, done, hold_until, leg_yaw_start
 
-    a, t, length = route.leg(index)
-    b = route.vertices[index]
+
+def path_guidance_step(
+    state: VehicleState,
+    plan: PathPlan,
+    memory: PathMemory,
+    dt_s: float,
+) -> tuple[VelocityCommand, PathMemory]:
+    """One step of the path-following loop; see the module docstring.
+
+    Written out per axis: this runs at 250 Hz and tuple arithmetic would cost several times
+    the control law itself.
+    """
+    route = plan.route
+    (pull, brake_fraction, max_lag, tau, max_accel, max_jerk, tau_s, ki_h, ki_v, max_integral,
+     kp_h, kp_v, kd, max_correction, ff, max_yaw_rate) = plan.k
+    pn, pe, pd = state.position_ned_m
+    rn, re, rd = memory.p_ref
+    vrn, vre, vrd = memory.v_ref
+    arn, are, ard = memory.a_ref
+    lag = math.sqrt((rn - pn) ** 2 + (re - pe) ** 2 + (rd - pd) ** 2)
+    index, done = memory.index, memory.done
+    a, t, length = route.legs[index]
+    # Only near a vertex (or at the last one, or holding) can progress change.
+    if (done or index == route.last or length == 0.0 or memory.hold_until_s >= 0.0
+            or (rn - a[0]) * t[0] + (re - a[1]) * t[1] + (rd - a[2]) * t[2] >= length):
+        index, done, hold_until, leg_yaw_start = _advance(plan, memory, pn, pe, pd, lag, state.time_s)
+    else:
+        hold_until, leg_yaw_start = memory.hold_until_s, memory.leg_yaw_start
+
+    if index != memory.index:
+        a, t, length = route.legs[index]
+    tn, te, td = t
     if done or hold_until >= 0.0 or length == 0.0:
         # At a vertex: the reference rests on it.
-        target = tuple(gains.reference_pull_per_s * (bi - r) for bi, r in zip(b, p_ref))
+        b = route.vertices[index]
+        gn, ge, gd = pull * (b[0] - rn), pull * (b[1] - re), pull * (b[2] - rd)
         fraction = 1.0
     else:
-        rel = [r - ai for r, ai in zip(p_ref, a)]
-        s_ref = rel[0] * t[0] + rel[1] * t[1] + rel[2] * t[2]
-        to_go = max(length - s_ref, 0.0)
-        leg_accel, leg_jerk = _leg_limits(t, gains)
-        brake = gains.brake_accel_fraction * leg_accel
-        v_end = corner[index]
+        qn, qe, qd = rn - a[0], re - a[1], rd - a[2]
+        s_ref = qn * tn + qe * te + qd * td
+        to_go = length - s_ref if s_ref < length else 0.0
+        leg_accel, leg_jerk = plan.limits[index]
+        brake = brake_fraction * leg_accel
+        v_end = plan.corner[index]
         # Braking starts early by the distance covered while the deceleration ramps up at
         # the jerk limit, so the reference reaches v_end at the vertex, not past it.
-        v_along = v_ref[0] * t[0] + v_ref[1] * t[1] + v_ref[2] * t[2]
-        ramp_m = max(v_along, 0.0) * brake / leg_jerk
-        speed = min(_cruise(route, index, gains),
-                    math.sqrt(v_end * v_end + 2.0 * brake * max(to_go - ramp_m, 0.0)))
-        if lag > gains.max_lag_m:
-            speed *= gains.max_lag_m / lag  # let a vehicle that fell behind catch up
-        pull = gains.reference_pull_per_s
-        target = tuple(speed * ti - pull * (ri - s_ref * ti) for ti, ri in zip(t, rel))
-        fraction = min(max(s_ref / length, 0.0), 1.0)
+        v_along = vrn * tn + vre * te + vrd * td
+        ramp_m = (v_along if v_along > 0.0 else 0.0) * brake / leg_jerk
+        room = to_go - ramp_m if to_go > ramp_m else 0.0
+        speed = min(plan.cruise[index], math.sqrt(v_end * v_end + 2.0 * brake * room))
+        if lag > max_lag:
+            speed *= max_lag / lag  # let a vehicle that fell behind catch up
+        # Along the leg at ``speed``, and back onto it if a corner carried the reference off.
+        gn = speed * tn - pull * (qn - s_ref * tn)
+        ge = speed * te - pull * (qe - s_ref * te)
+        gd = speed * td - pull * (qd - s_ref * td)
+        fraction = s_ref / length
+        fraction = 0.0 if fraction < 0.0 else 1.0 if fraction > 1.0 else fraction
 
     # Reference velocity: the time-optimal jerk-limited approach to the target, along the
     # leg and across it separately, so that turning at a vertex cancels the old leg's
     # velocity with the full acceleration instead of the small share a common vector
     # limit would leave it while the reference speeds up along the new leg.
-    if length == 0.0:
-        t = (0.0, 0.0, 0.0)
-    leg_accel, leg_jerk = _leg_limits(t, gains) if length > 0.0 else (gains.max_accel_mps2, gains.max_jerk_mps3)
-    dv = [tc - vc for tc, vc in zip(target, v_ref)]
-    dv_along = dv[0] * t[0] + dv[1] * t[1] + dv[2] * t[2]
-    dv_cross = [d - dv_along * ti for d, ti in zip(dv, t)]
-    a_along = math.copysign(_approach(abs(dv_along), leg_accel, leg_jerk, gains.approach_tau_s), dv_along)
-    cross_norm = _norm(dv_cross)
-    a_cross_mag = _approach(cross_norm, gains.max_accel_mps2, gains.max_jerk_mps3, gains.approach_tau_s)
-    a_des = [
-        a_along * ti + (c * a_cross_mag / cross_norm if cross_norm > 1e-12 else 0.0)
-        for ti, c in zip(t, dv_cross)
-    ]
-    ar_along = a_ref[0] * t[0] + a_ref[1] * t[1] + a_ref[2] * t[2]
-    ar_cross = [ar - ar_along * ti for ar, ti in zip(a_ref, t)]
-    ad_along = a_along
-    ad_cross = [ad - ad_along * ti for ad, ti in zip(a_des, t)]
-    max_da = gains.max_jerk_mps3 * dt_s
+    leg_accel, leg_jerk = plan.limits[index]
+    dvn, dve, dvd = gn - vrn, ge - vre, gd - vrd
+    dv_along = dvn * tn + dve * te + dvd * td
+    xn, xe, xd = dvn - dv_along * tn, dve - dv_along * te, dvd - dv_along * td
+    gap = abs(dv_along)
+    a_along = min(leg_accel, math.sqrt(2.0 * leg_jerk * gap), gap / tau)  # see _approach
+    if dv_along < 0.0:
+        a_along = -a_along
+    cross = math.sqrt(xn * xn + xe * xe + xd * xd)
+    if cross > 1e-12:
+        k = min(max_accel, math.sqrt(2.0 * max_jerk * cross), cross / tau) / cross
+        xn, xe, xd = xn * k, xe * k, xd * k
+    else:
+        xn = xe = xd = 0.0
+    ar_along = arn * tn + are * te + ard * td
     max_da_along = leg_jerk * dt_s
-    da_along = max(-max_da_along, min(max_da_along, ad_along - ar_along))
-    da_cross = [ad - ar for ad, ar in zip(ad_cross, ar_cross)]
-    dc = _norm(da_cross)
+    da_along = a_along - ar_along
+    da_along = -max_da_along if da_along < -max_da_along else max_da_along if da_along > max_da_along else da_along
+    # Cross-leg change of acceleration, jerk limited as a vector.
+    cn, ce, cd = xn - (arn - ar_along * tn), xe - (are - ar_along * te), xd - (ard - ar_along * td)
+    dc = math.sqrt(cn * cn + ce * ce + cd * cd)
+    max_da = max_jerk * dt_s
     if dc > max_da:
-        da_cross = [c * max_da / dc for c in da_cross]
-    da = [da_along * ti + c for ti, c in zip(t, da_cross)]
-    jerk = tuple(d / dt_s for d in da)
-    a_ref = tuple(ar + d for ar, d in zip(a_ref, da))
-    v_ref = tuple(vr + ar * dt_s for vr, ar in zip(v_ref, a_ref))
-    p_ref = tuple(pr + vr * dt_s for pr, vr in zip(p_ref, v_ref))
+        k = max_da / dc
+        cn, ce, cd = cn * k, ce * k, cd * k
+    dan, dae, dad = da_along * tn + cn, da_along * te + ce, da_along * td + cd
+    jn, je, jd = dan / dt_s, dae / dt_s, dad / dt_s
+    arn, are, ard = arn + dan, are + dae, ard + dad
+    vrn, vre, vrd = vrn + arn * dt_s, vre + are * dt_s, vrd + ard * dt_s
+    rn, re, rd = rn + vrn * dt_s, re + vre * dt_s, rd + vrd * dt_s
 
     # The tracked reference is the jerk-limited one through 1 / (tau s + 1): the same
     # path, delayed by tau, with a bounded snap that the feed-forward's third term needs.
-    sp, sv, sa, sj = memory.smooth
-    beta = dt_s / (gains.smoothing_tau_s + dt_s)
-    sp = tuple(x + beta * (r - x) for x, r in zip(sp, p_ref))
-    sv = tuple(x + beta * (r - x) for x, r in zip(sv, v_ref))
-    sa = tuple(x + beta * (r - x) for x, r in zip(sa, a_ref))
-    snap = tuple((r - x) / gains.smoothing_tau_s for x, r in zip(sj, jerk))
-    sj = tuple(x + beta * (r - x) for x, r in zip(sj, jerk))
+    (spn, spe, spd), (svn, sve, svd), (san, sae, sad), (sjn, sje, sjd) = memory.smooth
+    beta = dt_s / (tau_s + dt_s)
+    spn, spe, spd = spn + beta * (rn - spn), spe + beta * (re - spe), spd + beta * (rd - spd)
+    svn, sve, svd = svn + beta * (vrn - svn), sve + beta * (vre - sve), svd + beta * (vrd - svd)
+    san, sae, sad = san + beta * (arn - san), sae + beta * (are - sae), sad + beta * (ard - sad)
+    snap_n, snap_e, snap_d = (jn - sjn) / tau_s, (je - sje) / tau_s, (jd - sjd) / tau_s
+    sjn, sje, sjd = sjn + beta * (jn - sjn), sje + beta * (je - sje), sjd + beta * (jd - sjd)
 
-    # Track it: feed-forward through the loop's inverse plus PD on the error.
-    c1, c2, c3 = velocity_response_inverse(locomotion_gains)
-    ff = gains.feedforward
-    velocity = state.velocity_ned_mps
-    error = [r - p for r, p in zip(sp, position)]
-    ki = (gains.position_ki, gains.position_ki, gains.vertical_ki)
-    kp = (gains.position_kp, gains.position_kp, gains.vertical_kp)
-    integral = [i + k * e * dt_s for i, k, e in zip(memory.integral, ki, error)]
-    i_norm = _norm(integral)
-    if i_norm > gains.max_integral_mps:
-        integral = [i * gains.max_integral_mps / i_norm for i in integral]
-    corr = [k * e + gains.velocity_kd * (vr - v) + i
-            for k, e, vr, v, i in zip(kp, error, sv, velocity, integral)]
-    c_norm = _norm(corr)
-    if c_norm > gains.max_correction_mps:
-        corr = [c * gains.max_correction_mps / c_norm for c in corr]
-    command_v = tuple(
-        vr + ff * (k1 * ar + k2 * jr + k3 * sr) + c
-        for vr, k1, ar, k2, jr, k3, sr, c in zip(sv, c1, sa, c2, sj, c3, snap, corr)
+    # Track it: feed-forward through the loop's inverse plus PID on the error.
+    en, ee, ed = spn - pn, spe - pe, spd - pd
+    ki_h, ki_v = ki_h * dt_s, ki_v * dt_s
+    i_n, i_e, i_d = memory.integral
+    i_n, i_e, i_d = i_n + ki_h * en, i_e + ki_h * ee, i_d + ki_v * ed
+    i_norm = math.sqrt(i_n * i_n + i_e * i_e + i_d * i_d)
+    if i_norm > max_integral:
+        k = max_integral / i_norm
+        i_n, i_e, i_d = i_n * k, i_e * k, i_d * k
+    vn, ve, vd = state.velocity_ned_mps
+    on = kp_h * en + kd * (svn - vn) + i_n
+    oe = kp_h * ee + kd * (sve - ve) + i_e
+    od = kp_v * ed + kd * (svd - vd) + i_d
+    o_norm = math.sqrt(on * on + oe * oe + od * od)
+    if o_norm > max_correction:
+        k = max_correction / o_norm
+        on, oe, od = on * k, oe * k, od * k
+    c1, c2, c3 = plan.c1, plan.c2, plan.c3
+    command_v = (
+        svn + ff * (c1[0] * san + c2[0] * sjn + c3[0] * snap_n) + on,
+        sve + ff * (c1[1] * sae + c2[1] * sje + c3[1] * snap_e) + oe,
+        svd + ff * (c1[2] * sad + c2[2] * sjd + c3[2] * snap_d) + od,
     )
 
     # Heading: turn in proportion to progress along the leg, rate limited.
@@ -280,9 +356,13 @@ def path_guidance_step(
     if yaw_goal is None:
         yaw_goal = leg_yaw_start
     wanted = leg_yaw_start + wrap_pi(yaw_goal - leg_yaw_start) * fraction
-    step_max = gains.max_yaw_rate_radps * dt_s
-    delta = max(-step_max, min(step_max, wrap_pi(wanted - memory.yaw_ref)))
+    step_max = max_yaw_rate * dt_s
+    delta = wrap_pi(wanted - memory.yaw_ref)
+    delta = -step_max if delta < -step_max else step_max if delta > step_max else delta
     yaw_ref = wrap_pi(memory.yaw_ref + delta)
-    new_memory = PathMemory(index, done, hold_until, p_ref, v_ref, a_ref, (sp, sv, sa, sj),
-                            tuple(integral), yaw_ref, leg_yaw_start, corner)
+    new_memory = PathMemory(
+        index, done, hold_until, (rn, re, rd), (vrn, vre, vrd), (arn, are, ard),
+        ((spn, spe, spd), (svn, sve, svd), (san, sae, sad), (sjn, sje, sjd)),
+        (i_n, i_e, i_d), yaw_ref, leg_yaw_start,
+    )
     return VelocityCommand(command_v, yaw_ref, delta / dt_s), new_memory

@@ -19,9 +19,10 @@ from hexlink.control.backstepping import (
     LocomotionMemory,
     VelocityCommand,
     initial_locomotion_memory,
+    locomotion_constants,
     locomotion_step,
 )
-from hexlink.control.mixer import mix_saturated
+from hexlink.control.mixer import desaturate, mixer_matrix
 from hexlink.control.route import Route
 from hexlink.state import VehicleState
 
@@ -33,6 +34,7 @@ PLANAR_CONTROLLERS = ("lelkov", "path")
 class PlanarMemory(NamedTuple):
     guidance: object
     locomotion: LocomotionMemory
+    rotor_balance_radps: float  # G_r of eq. 1 for the thrusts last commanded
 
 
 class PlanarStepInfo(NamedTuple):
@@ -64,13 +66,17 @@ class PlanarController:
     def __post_init__(self) -> None:
         if self.name not in PLANAR_CONTROLLERS:
             raise ValueError(f"unknown planar controller {self.name!r}")
+        plan = path_loop.make_path_plan(self.route, self.path_gains, self.locomotion_gains)
+        object.__setattr__(self, "_path_plan", plan)
+        object.__setattr__(self, "_mixer_rows", mixer_matrix(self.model))
+        object.__setattr__(self, "_constants", locomotion_constants(self.locomotion_gains, self.model))
 
     def initial_memory(self, state: VehicleState) -> PlanarMemory:
         if self.name == "lelkov":
             guidance = lelkov_loop.initial_guidance_memory(self.route, state)
         else:
             guidance = path_loop.initial_path_memory(self.route, state)
-        return PlanarMemory(guidance, initial_locomotion_memory())
+        return PlanarMemory(guidance, initial_locomotion_memory(), 0.0)
 
     def step(
         self, state: VehicleState, memory: PlanarMemory, disturbance=None
@@ -86,17 +92,16 @@ class PlanarController:
                 state, self.route, memory.guidance, self.lelkov_gains, dt
             )
         else:
-            command, guidance = path_loop.path_guidance_step(
-                state, self.route, memory.guidance, self.path_gains, self.locomotion_gains, dt
-            )
+            command, guidance = path_loop.path_guidance_step(state, self._path_plan, memory.guidance, dt)
         if disturbance is not None:
             command = _disturb(command, disturbance, dt)
-        out, loco = locomotion_step(state, command, memory.locomotion, self.locomotion_gains, self.model, dt)
-        thrusts = mix_saturated(out.u1, out.u2, out.u3, out.u4, self.model)
-        loco = loco._replace(rotor_balance=_rotor_balance(thrusts, self.model.thrust_coeff_n_per_radps2))
-        info = PlanarStepInfo(command, (out.u1, out.u2, out.u3, out.u4), out.roll_d, out.pitch_d,
-                              guidance.index, guidance.done)
-        return thrusts, PlanarMemory(guidance, loco), info
+        out, loco = locomotion_step(state, command, memory.locomotion, self._constants, dt, memory.rotor_balance_radps)
+        u1, u2, u3, u4, roll_d, pitch_d = out
+        model = self.model
+        thrusts = desaturate(u1, u2, u3, u4, self._mixer_rows, model.thrust_min_n, model.thrust_max_n)
+        balance = _rotor_balance(thrusts, model.thrust_coeff_n_per_radps2)
+        info = PlanarStepInfo(command, (u1, u2, u3, u4), roll_d, pitch_d, guidance.index, guidance.done)
+        return thrusts, PlanarMemory(guidance, loco, balance), info
 
 
 def _rotor_balance(thrusts, thrust_coeff: float) -> float:

@@ -33,6 +33,7 @@ class Route:
     speed_mps: tuple[float | None, ...]
     seq: tuple[int, ...]
     yaw_goal_rad: tuple[float | None, ...] = ()  # heading in force at each vertex
+    legs: tuple = ()  # (start, unit direction, length) of the leg ending at each vertex
 
     def __post_init__(self) -> None:
         goals: list[float | None] = []
@@ -41,6 +42,10 @@ class Route:
             current = yaw if yaw is not None else current
             goals.append(current)
         object.__setattr__(self, "yaw_goal_rad", tuple(goals))
+        # Legs are asked for at every control step: compute them once.
+        legs = [(self.vertices[0], (0.0, 0.0, 0.0), 0.0)]
+        legs += [self._compute_leg(i) for i in range(1, len(self.vertices))]
+        object.__setattr__(self, "legs", tuple(legs))
 
     @property
     def last(self) -> int:
@@ -48,6 +53,9 @@ class Route:
 
     def leg(self, index: int) -> tuple[tuple[float, float, float], tuple[float, float, float], float]:
         """Start, unit direction and length of the leg that ends at vertex ``index``."""
+        return self.legs[index]
+
+    def _compute_leg(self, index: int):
         a = self.vertices[index - 1]
         b = self.vertices[index]
         dn, de, dd = b[0] - a[0], b[1] - a[1], b[2] - a[2]

@@ -39,7 +39,6 @@ class LelkovGains:
     kdh: float = 0.2
     max_speed_mps: float = 3.0
     limit_floor_fraction: float = 0.05  # of max_speed_mps
-    keep_direction: bool = False  # eq. 7 by a common scale (True) or per-axis clipping (paper)
 
 
 class GuidanceMemory(NamedTuple):
@@ -101,15 +100,9 @@ def lelkov_guidance_step(
     vn_d = gains.kpx * (goal[0] - position[0]) - gains.kdx * vn
     ve_d = gains.kpy * (goal[1] - position[1]) - gains.kdy * ve
     vd_d = gains.kpz * (goal[2] - position[2]) - gains.kdz * vd
-    if gains.keep_direction:
-        # Eq. 7 met by one common scale: the command keeps pointing where the PD law says.
-        scale = min(1.0, lim_n / max(abs(vn_d), 1e-12), lim_e / max(abs(ve_d), 1e-12),
-                    lim_d / max(abs(vd_d), 1e-12))
-        vn_d, ve_d, vd_d = vn_d * scale, ve_d * scale, vd_d * scale
-    else:
-        vn_d = max(-lim_n, min(lim_n, vn_d))
-        ve_d = max(-lim_e, min(lim_e, ve_d))
-        vd_d = max(-lim_d, min(lim_d, vd_d))
+    vn_d = -lim_n if vn_d < -lim_n else lim_n if vn_d > lim_n else vn_d
+    ve_d = -lim_e if ve_d < -lim_e else lim_e if ve_d > lim_e else ve_d
+    vd_d = -lim_d if vd_d < -lim_d else lim_d if vd_d > lim_d else vd_d
 
     # Heading (eq. 6, errata 11 and 12): a rate from the wrapped error, integrated.
     _, _, yaw = quat_to_euler(state.quaternion)
@@ -121,6 +114,6 @@ def lelkov_guidance_step(
     yaw_ref = wrap_pi(memory.yaw_ref + yaw_rate_d * dt_s)
     return (
         VelocityCommand((vn_d, ve_d, vd_d), yaw_ref, yaw_rate_d),
-        memory._replace(yaw_ref=yaw_ref),
+        GuidanceMemory(index, yaw_ref, memory.hold_until_s, memory.done),
     )
 

@@ -1,0 +1,105 @@
+"""The contract between the vehicle state machine and whatever runs the controller.
+
+The vehicle (modes, arming, mission progress; :mod:`hexlink.vehicle`) decides *what* to fly
+and says it as a :class:`FlightPlan`; the companion (or any other runner) decides *how*,
+with the chosen controller, and reports back a :class:`FlightProgress`. Both are values, so
+either side can be driven alone in tests.
+
+A plan is flown from wherever the vehicle is when its ``epoch`` starts: the runner builds a
+new route (start = current position, then ``waypoints``) each time ``epoch`` changes, and
+keeps flying the old one until then.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, Sequence
+
+from hexlink.mission.items import Mission, Waypoint
+from hexlink.state import VehicleState
+
+__all__ = ["PlanKind", "FlightPlan", "FlightProgress", "IDLE_PLAN", "VehicleProtocol"]
+
+
+class PlanKind:
+    """What a plan is for (strings, so they log and print as themselves)."""
+
+    IDLE = "idle"  # disarmed or landed: motors off
+    MISSION = "mission"  # the mission's waypoints from the current item on
+    HOLD = "hold"  # stay where the vehicle is (AUTO.LOITER, pause)
+    TAKEOFF = "takeoff"
+    RETURN = "return"  # back above home, then down
+    LAND = "land"  # straight down to the ground
+
+
+@dataclass(frozen=True)
+class FlightPlan:
+    """What to fly.
+
+    Attributes
+    ----------
+    epoch : int
+        Changes (increases) whenever anything else here changes.
+    kind : str
+        One of :class:`PlanKind`.
+    armed : bool
+        False: the runner sends zero thrust whatever ``waypoints`` say.
+    waypoints : tuple of Waypoint
+        NED metres about home; each ``Waypoint.seq`` is the mission item it came from
+        (-1 for waypoints the vehicle made up, such as a hold point).
+    """
+
+    epoch: int
+    kind: str
+    armed: bool
+    waypoints: tuple[Waypoint, ...] = ()
+
+
+@dataclass(frozen=True)
+class FlightProgress:
+    """How far the runner got with plan ``epoch``.
+
+    ``reached`` counts the plan's waypoints reached so far (in order); ``done`` is True once
+    the last one is reached (and held, if it has a hold time).
+    """
+
+    epoch: int
+    reached: int
+    done: bool
+
+
+IDLE_PLAN = FlightPlan(epoch=0, kind=PlanKind.IDLE, armed=False)
+
+
+class VehicleProtocol(Protocol):
+    """What the companion needs of a vehicle state machine (sans-IO: time is passed in).
+
+    ``handle`` and ``tick`` return MAVLink messages (pymavlink objects) for the ground
+    stations; the companion sends them on the GCS link. ``observe`` is called after every
+    control step with the plant state (None while the plant is silent: the state is not
+    valid), the thrusts commanded and the progress of the plan being flown.
+    """
+
+    @property
+    def plan(self) -> FlightPlan: ...
+
+    def handle(self, msg, now_s: float) -> list: ...
+
+    def tick(self, now_s: float) -> list: ...
+
+    def observe(
+        self,
+        state: VehicleState | None,
+        thrusts_n: Sequence[float],
+        progress: FlightProgress | None,
+        now_s: float,
+    ) -> list: ...
+
+    # Used by ``hexlink sitl MISSION`` to fly a file without a ground station.
+    def load_mission(self, mission: Mission) -> None: ...
+
+    def arm(self, now_s: float) -> str | None:
+        """Arm; None on success, else the reason it was refused (one sentence)."""
+
+    def start_mission(self, now_s: float) -> str | None:
+        """Switch to AUTO.MISSION from the first item; None or the refusal reason."""

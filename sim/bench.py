@@ -1,0 +1,168 @@
+"""``hexlink bench``: how fast the pieces run on this machine.
+
+Benchmarks live here, in ``sim``, because they drive the plant; ``hexlink bench`` is the
+command the issues name, so hexlink's CLI loads this module by name (the only place the
+companion's command line reaches into ``sim``; nothing in ``hexlink`` imports it).
+
+Each benchmark is a function returning a dict of figures; the command merges them into one
+JSON object. Later issues add their functions to ``BENCHMARKS``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import sys
+import time
+from collections.abc import Callable
+
+from hexlink.airframe import OmniHexParams, PlanarHexParams
+from hexlink.control.omni import OmniController
+from hexlink.control.planar import PlanarController
+from hexlink.control.route import build_route
+from hexlink.mission.items import MAV_CMD_WAYPOINT_USER_1, Waypoint
+from sim import omni_hex, planar_hex
+from sim.closed_loop import fly_planar
+
+__all__ = ["BENCHMARKS", "add_arguments", "omni_benchmarks", "planar_benchmarks", "run"]
+
+# Seed 000 test 4: corners, climbs, descents and heading changes, so every branch runs.
+_TEST4 = [(0, 0, 0, 0), (80, 20, 30, 0.78), (110, 50, 33, -0.52), (40, 90, 15, -0.78),
+          (90, 110, 20, 0.2), (0, 0, 0, 0)]
+
+
+def _test4_waypoints() -> list[Waypoint]:
+    return [Waypoint((n, e, -h), yaw_rad=yaw, seq=i) for i, (n, e, h, yaw) in enumerate(_TEST4)]
+
+
+def _median_us(samples_ns: list[int]) -> float:
+    return statistics.median(samples_ns) / 1000.0
+
+
+def _controller_step_us(name: str, steps: int) -> float:
+    """Median time of one controller step along a real flight (states from the plant)."""
+    model = PlanarHexParams()
+    route = build_route((0.0, 0.0, 0.0), _test4_waypoints())
+    controller = PlanarController(name, model, route)
+    plant = planar_hex.PlanarPlantConfig(model)
+    x = planar_hex.initial_state()
+    t = 0.0
+    memory = controller.initial_memory(planar_hex.to_vehicle_state(t, x))
+    samples = []
+    clock = time.perf_counter_ns
+    for _ in range(steps):
+        state = planar_hex.to_vehicle_state(t, x)
+        t0 = clock()
+        thrusts, memory, _ = controller.step(state, memory)
+        samples.append(clock() - t0)
+        for _ in range(4):
+            x = planar_hex.step(t, x, thrusts, plant, 0.001)
+            t += 0.001
+    return _median_us(samples)
+
+
+def _plant_step_us(steps: int) -> float:
+    model = PlanarHexParams()
+    plant = planar_hex.PlanarPlantConfig(model)
+    x = planar_hex.initial_state((0.0, 0.0, -10.0))
+    u = [model.hover_thrust_n * f for f in (1.02, 0.99, 1.01, 0.98, 1.0, 1.0)]
+    samples = []
+    clock = time.perf_counter_ns
+    for k in range(steps):
+        t0 = clock()
+        x = planar_hex.step(k * 0.001, x, u, plant, 0.001)
+        samples.append(clock() - t0)
+    return _median_us(samples)
+
+
+def planar_benchmarks(quick: bool = False) -> dict:
+    """Seed 000 figures: controller steps, plant step, closed-loop real-time factor."""
+    steps = 2000 if quick else 10000
+    result = fly_planar(_test4_waypoints(), "path")
+    return {
+        "controller_us": {
+            "lelkov": round(_controller_step_us("lelkov", steps), 2),
+            "path": round(_controller_step_us("path", steps), 2),
+        },
+        "plant_step_us": {"planar-hex": round(_plant_step_us(steps * 4), 2)},
+        "closed_loop_realtime_factor": round(result.realtime_factor, 1),
+    }
+
+
+# Seed 001, Section 4 (missions/seed001_mission.plan): NED metres, ZYX roll/pitch/yaw deg.
+_SEED001 = [((0, 0, -10), 0.0, 0.0, 0.0), ((0, 0, -10), 0.0, 0.0, -90.0),
+            ((0, 0, -10), 73.897886248, -25.658906273, -56.309932474),
+            ((10, 0, -10), 73.897886248, -25.658906273, -56.309932474),
+            ((10, -10, -10), 73.897886248, -25.658906273, -56.309932474)]
+
+
+def omni_benchmarks(quick: bool = False) -> dict:
+    """Seed 001 figures: a full omni controller step (sequencing, eq. 29, allocation) and
+    one omni-hex plant step (RK4 + ground), both timed along the paper's timed mission."""
+    waypoints = [Waypoint(p, yaw_rad=math.radians(y), roll_rad=math.radians(r), pitch_rad=math.radians(q),
+                          command=MAV_CMD_WAYPOINT_USER_1, seq=i)
+                 for i, (p, r, q, y) in enumerate(_SEED001)]
+    model = OmniHexParams()
+    steps = 2500 if quick else 12500  # 250 Hz: 10 s or the whole 50 s mission
+    figures: dict = {"controller_us": {}, "plant_step_us": {}}
+    clock = time.perf_counter_ns
+    for name in ("lyapunov", "lyapunov-di"):
+        controller = OmniController.from_waypoints(name, model, waypoints, timed_s=10.0)
+        x = omni_hex.initial_state()
+        t = 0.0
+        memory = controller.initial_memory(omni_hex.to_vehicle_state(t, x))
+        control_ns, plant_ns = [], []
+        for k in range(steps):
+            state = omni_hex.to_vehicle_state(t, x)
+            t0 = clock()
+            thrusts, memory, _ = controller.step(state, memory)
+            control_ns.append(clock() - t0)
+            for j in range(4):
+                t0 = clock()
+                x = omni_hex.step(t, x, thrusts, model, 0.001)
+                plant_ns.append(clock() - t0)
+                t = (4 * k + j + 1) * 0.001
+        figures["controller_us"][name] = round(_median_us(control_ns), 2)
+        if name == "lyapunov":
+            figures["plant_step_us"]["omni-hex"] = round(_median_us(plant_ns), 2)
+    return figures
+
+
+BENCHMARKS: list[Callable[[bool], dict]] = [planar_benchmarks, omni_benchmarks]
+
+
+def _merge(into: dict, new: dict) -> None:
+    for key, value in new.items():
+        if isinstance(value, dict) and isinstance(into.get(key), dict):
+            _merge(into[key], value)
+        else:
+            into[key] = value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", action="store_true", help="print the figures as one JSON object")
+    parser.add_argument("--quick", action="store_true", help="fewer samples (a smoke test, not a measurement)")
+
+
+def run(args: argparse.Namespace) -> int:
+    figures: dict = {}
+    for bench in BENCHMARKS:
+        if not args.json:
+            print(f"running {bench.__name__} ...", file=sys.stderr)
+        _merge(figures, bench(args.quick))
+    if args.json:
+        print(json.dumps(figures))
+    else:
+        _print_figures(figures)
+    return 0
+
+
+def _print_figures(figures: dict, indent: str = "") -> None:
+    for key, value in figures.items():
+        if isinstance(value, dict):
+            print(f"{indent}{key}:")
+            _print_figures(value, indent + "  ")
+        else:
+            print(f"{indent}{key}: {value}")
