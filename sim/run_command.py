@@ -1,4 +1,11 @@
-"""``hexsim run MISSION``: fly a mission file in-process and report the papers' figures."""
+"""``hexsim run MISSION``: fly a mission file in-process and report the papers' figures.
+
+Two airframes: ``planar-hex`` (seed 000; controllers ``lelkov`` and ``path``) and
+``omni-hex`` (seed 001; controllers ``lyapunov`` and ``lyapunov-di``). For the omni
+airframe ``--timed SECONDS`` flies the paper's schedule (item k commanded at k * SECONDS)
+and the JSON object gains per-item ``segments`` (:mod:`sim.segments`); every omni run
+reports ``negative_thrust_fraction``.
+"""
 
 from __future__ import annotations
 
@@ -7,90 +14,173 @@ import json
 import math
 import sys
 
-from hexlink.airframe import AirframeError, PlanarHexParams, load_airframe
+from hexlink.airframe import AirframeError, OmniHexParams, PlanarHexParams, load_airframe
 from hexlink.cli_support import UserError
+from hexlink.control.omni import OMNI_CONTROLLERS
 from hexlink.control.planar import PLANAR_CONTROLLERS
 from hexlink.mission.files import load_mission
 from hexlink.mission.items import MissionError, mission_to_waypoints
-from sim.closed_loop import RunConfig, RunResult, fly_planar
+from sim.closed_loop import RunConfig, RunResult, fly_omni, fly_planar
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["DEFAULT_CONTROLLERS", "add_arguments", "run", "run_mission"]
+
+DEFAULT_CONTROLLERS = {"planar-hex": "path", "omni-hex": "lyapunov"}
+_CONTROLLERS = {"planar-hex": PLANAR_CONTROLLERS, "omni-hex": OMNI_CONTROLLERS}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("mission", metavar="MISSION", help="mission file: QGroundControl .plan or QGC WPL 110")
     parser.add_argument("--airframe", default="planar-hex",
-                        help="planar-hex (seed 000) or a path to an airframe .toml (default: %(default)s)")
-    parser.add_argument("--controller", default="path",
-                        help="lelkov (seed 000's trajectory loop) or path (ours) (default: %(default)s)")
+                        help="planar-hex (seed 000), omni-hex (seed 001) or a path to an airframe .toml "
+                             "(default: %(default)s)")
+    parser.add_argument("--controller",
+                        help="planar-hex: lelkov (seed 000's trajectory loop) or path (ours, the default); "
+                             "omni-hex: lyapunov (seed 001's eq. 29, the default) or lyapunov-di "
+                             "(with a disturbance estimate)")
+    parser.add_argument("--timed", type=float, metavar="SECONDS",
+                        help="omni-hex: command item k at k * SECONDS as seed 001 does, instead of "
+                             "waiting for each item to be reached; adds per-item segments to --json")
+    parser.add_argument("--plant-mass-scale", type=float, default=1.0, metavar="F",
+                        help="the plant's mass is F times the controller's model (default: 1)")
+    parser.add_argument("--plant-inertia-scale", type=float, default=1.0, metavar="F",
+                        help="the plant's inertia is F times the controller's model (default: 1)")
     parser.add_argument("--noise", type=int, metavar="SEED",
-                        help="add seed 000 test 5's noise to the trajectory loop's outputs, drawn from SEED")
-    parser.add_argument("--plot", metavar="FILE.png", help="draw path, offset and thrusts to FILE.png")
+                        help="planar-hex: add seed 000 test 5's noise to the trajectory loop's outputs, "
+                             "drawn from SEED")
+    parser.add_argument("--plot", metavar="FILE.png",
+                        help="draw the run to FILE.png (planar: path, offset, thrusts; omni: position, "
+                             "attitude, force and torque against time)")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object as the last stdout line instead of the summary")
     parser.add_argument("--max-time", type=float, metavar="S",
                         help="give up after S seconds of sim time (default: from the route length)")
 
 
-def _load_waypoints(path: str):
+def _load_waypoints(path: str, attitude_items: bool, minimum: int):
     try:
         mission = load_mission(path)
-        waypoints = mission_to_waypoints(mission, attitude_items=False)
+        waypoints = mission_to_waypoints(mission, attitude_items=attitude_items)
     except MissionError as exc:
         raise UserError(str(exc)) from None
-    if len(waypoints) < 2:
-        raise UserError(f"{path} has {len(waypoints)} waypoint(s); a run needs at least two")
+    if len(waypoints) < minimum:
+        need = "at least two" if minimum == 2 else "at least one"
+        raise UserError(f"{path} has {len(waypoints)} waypoint(s); a run needs {need}")
     return waypoints
 
 
-def _load_planar_airframe(name: str) -> PlanarHexParams:
+def _load_airframe(name: str) -> PlanarHexParams | OmniHexParams:
     try:
-        airframe = load_airframe(name)
+        return load_airframe(name)
     except AirframeError as exc:
         raise UserError(str(exc)) from None
-    if not isinstance(airframe, PlanarHexParams):
-        raise UserError(f"airframe {name} is not supported by hexsim run yet; use planar-hex")
-    return airframe
 
 
-def run(args: argparse.Namespace) -> int:
-    if args.controller not in PLANAR_CONTROLLERS:
-        raise UserError(f"unknown controller {args.controller!r}; choose {' or '.join(PLANAR_CONTROLLERS)}")
-    if args.max_time is not None and not (math.isfinite(args.max_time) and args.max_time > 0):
-        raise UserError("--max-time must be a positive number of seconds")
-    airframe = _load_planar_airframe(args.airframe)
-    waypoints = _load_waypoints(args.mission)
-    config = RunConfig(noise_seed=args.noise, max_time_s=args.max_time)
+def _positive(value: float | None, option: str, unit: str) -> None:
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise UserError(f"{option} must be a positive number{unit}")
+
+
+def _check_options(args: argparse.Namespace, kind: str) -> str:
+    """The controller to fly (the airframe's default if none was named); one sentence for
+    every option that does not fit."""
+    _positive(args.max_time, "--max-time", " of seconds")
+    _positive(args.timed, "--timed", " of seconds")
+    _positive(args.plant_mass_scale, "--plant-mass-scale", "")
+    _positive(args.plant_inertia_scale, "--plant-inertia-scale", "")
+    controller = args.controller or DEFAULT_CONTROLLERS[kind]
+    allowed = _CONTROLLERS[kind]
+    if controller not in allowed:
+        other = next(k for k in _CONTROLLERS if k != kind)
+        if controller in _CONTROLLERS[other]:
+            raise UserError(f"controller {controller!r} flies the {other} airframe, not {kind}; "
+                            f"choose {' or '.join(allowed)}")
+        raise UserError(f"unknown controller {controller!r} for the {kind} airframe; choose {' or '.join(allowed)}")
+    if kind == "planar-hex" and args.timed is not None:
+        raise UserError("--timed is for the omni-hex airframe; planar-hex flies to each waypoint in turn")
+    if kind == "omni-hex" and args.noise is not None:
+        raise UserError("--noise is seed 000's test 5 noise, for the planar-hex airframe only")
+    return controller
+
+
+def run_mission(args: argparse.Namespace) -> tuple[RunResult, str]:
+    """Fly what ``args`` describe; returns the result and the controller flown. Raises
+    :class:`UserError` (one sentence) for anything the user can fix."""
+    airframe = _load_airframe(args.airframe)
+    kind = airframe.kind
+    controller = _check_options(args, kind)
+    config = RunConfig(noise_seed=args.noise, max_time_s=args.max_time,
+                       plant_mass_scale=args.plant_mass_scale, plant_inertia_scale=args.plant_inertia_scale)
 
     def progress(t_s: float, reached: int, total: int) -> None:
         print(f"\r  t = {t_s:7.1f} s   waypoint {min(reached + 1, total)} of {total}", end="", file=sys.stderr)
 
-    result = fly_planar(waypoints, args.controller, airframe, config, None if args.json else progress)
+    report = None if args.json else progress
+    if kind == "omni-hex":
+        waypoints = _load_waypoints(args.mission, attitude_items=True, minimum=1)
+        result = fly_omni(waypoints, controller, airframe, config, report, args.timed)
+    else:
+        # The planar airframe cannot hold an attitude: attitude items are one sentence.
+        waypoints = _load_waypoints(args.mission, attitude_items=False, minimum=2)
+        result = fly_planar(waypoints, controller, airframe, config, report)
     if not args.json:
         print("\r" + " " * 50 + "\r", end="", file=sys.stderr)
+    return result, controller
+
+
+def run(args: argparse.Namespace) -> int:
+    result, controller = run_mission(args)
     if args.plot:
         from sim.plots import plot_run
 
-        plot_run(result, args.plot, title=f"{args.mission} - {args.controller}")
+        plot_run(result, args.plot, title=f"{args.mission} - {controller}")
     if args.json:
         print(json.dumps(result.summary_dict()))
     else:
-        print(_summary_text(result, args))
+        print(_summary_text(result, args, controller))
     return 0 if result.status.value == "completed" else 1
 
 
-def _summary_text(result: RunResult, args: argparse.Namespace) -> str:
+def _fmt(value: float | None, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def _segment_lines(result: RunResult) -> list[str]:
+    """A small table of the omni segments: step, settling, overshoot, final error, coupling
+    (the largest move of the quantity that was not stepped)."""
+    row = "  {:>3} {:>7} {:>6} {:>7} {:>7} {:>6} {:>6} {:>8} {:>7} {:>8} {:>7}"
+    lines = [
+        "  segments (settling to 2 %; coupling: move of the quantity not stepped)",
+        row.format("#", "step m", "deg", "settle", "settle", "over", "over", "final m", "deg",
+                   "move m", "deg"),
+        row.format("", "", "", "pos s", "att s", "pos %", "att %", "", "", "", ""),
+    ]
+    for k, m in enumerate(result.segments or (), start=1):
+        lines.append(row.format(
+            k, f"{m.position_step_m:.2f}", f"{m.attitude_step_deg:.1f}",
+            _fmt(m.position_settling_s, ".2f"), _fmt(m.attitude_settling_s, ".2f"),
+            _fmt(m.position_overshoot_pct, ".2f"), _fmt(m.attitude_overshoot_pct, ".2f"),
+            f"{m.final_position_error_m:.4f}", f"{m.final_attitude_error_deg:.3f}",
+            _fmt(m.max_position_deviation_m, ".4f"), _fmt(m.max_attitude_deviation_deg, ".3f"),
+        ))
+    return [line.rstrip() for line in lines]
+
+
+def _summary_text(result: RunResult, args: argparse.Namespace, controller: str) -> str:
     o = result.offset
     offset = "n/a" if o is None else f"mean {o.mean:.3f} m, std {o.std:.3f} m, max {o.max:.3f} m"
     lines = [
         f"{args.mission}: {result.status.value} ({result.reason})",
-        f"  controller      {args.controller} on {args.airframe}" + (f", noise seed {args.noise}" if args.noise is not None else ""),
+        f"  controller      {controller} on {args.airframe}" + (f", noise seed {args.noise}" if args.noise is not None else ""),
         f"  waypoints       {result.waypoints_reached} of {result.waypoints_total}",
         f"  flight time     {result.flight_time_s:.2f} s",
         f"  offset          {offset}",
         f"  motor thrust    {result.thrust_min_n:.2f} .. {result.thrust_max_n:.2f} N",
-        f"  wall time       {result.wall_s:.2f} s ({result.realtime_factor:.0f}x real time)",
     ]
+    if result.negative_thrust_fraction is not None:
+        lines.append(f"  reversed rotor  {100.0 * result.negative_thrust_fraction:.1f} % of samples")
+    if result.segments:
+        lines.extend(_segment_lines(result))
+    lines.append(f"  wall time       {result.wall_s:.2f} s ({result.realtime_factor:.0f}x real time)")
     if args.plot:
         lines.append(f"  plot            {args.plot}")
     return "\n".join(lines)

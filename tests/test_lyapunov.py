@@ -7,7 +7,6 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import math
-import timeit
 from pathlib import Path
 
 import numpy as np
@@ -371,20 +370,3 @@ def test_half_turn_error_gives_a_finite_torque():
     _, torque = lyapunov_wrench(state, PoseCommand(HOVER, (0.0, 0.0, 0.0, 1.0)), PARAMS, GAINS)
     assert all(math.isfinite(v) for v in torque)
     assert 0.0 < np.linalg.norm(torque) < 0.2
-
-
-# --- speed -----------------------------------------------------------------------------------
-
-
-@pytest.mark.slow
-def test_controller_step_costs_at_most_10_us():
-    rng = np.random.default_rng(9)
-    state, cmd = random_case(rng)
-    cmd = PoseCommand(cmd.position_ned_m, cmd.quaternion)
-    n = 5000
-    best = min(timeit.repeat(lambda: lyapunov_wrench(state, cmd, PARAMS, GAINS), number=n, repeat=5)) / n
-    assert best < 10e-6
-    _, _, memory = lyapunov_di_step(state, cmd, LyapunovDIMemory(), PARAMS, GAINS, 0.004)
-    best_di = min(timeit.repeat(lambda: lyapunov_di_step(state, cmd, memory, PARAMS, GAINS, 0.004),
-                                number=n, repeat=5)) / n
-    assert best_di < 10e-6

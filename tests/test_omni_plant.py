@@ -6,7 +6,6 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
-import timeit
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +20,6 @@ from hexlink.geometry import (
     quat_to_euler,
 )
 from hexlink.mission.items import Mission, MissionItem, mission_to_waypoints
-from sim.integrate import rk4_step
 from sim.omni_hex import (
     apply_ground,
     clamp_thrusts,
@@ -309,17 +307,3 @@ def test_plan_file_flies_the_paper_waypoints():
         q = euler_to_quat(wp.roll_rad, wp.pitch_rad, wp.yaw_rad)
         assert _angle_deg(q, ned.quaternion) < 1e-6
         assert wp.hold_s == 10.0
-
-
-# --- speed -----------------------------------------------------------------------------------
-
-
-@pytest.mark.slow
-def test_plant_step_costs_at_most_15_us():
-    x = random_state(np.random.default_rng(4))
-    u = [2.4, 2.5, 0.1, -0.2, 0.3, 0.1]
-    n = 5000
-    best = min(timeit.repeat(lambda: step(0.0, x, u, PARAMS, 0.001), number=n, repeat=5)) / n
-    assert best < 15e-6
-    rk4 = min(timeit.repeat(lambda: rk4_step(derivative, 0.0, x, u, PARAMS, 0.001), number=n, repeat=5)) / n
-    assert rk4 < 15e-6

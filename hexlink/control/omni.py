@@ -1,0 +1,317 @@
+"""The omni hexrotor's full controller (seed 001): waypoint sequencing, the Lyapunov
+inverse-dynamics law (eq. 29) and the control allocation (eq. 9), composed into one pure
+step with the shape of :class:`hexlink.control.planar.PlanarController`.
+
+Commands
+--------
+Each mission item is a pose: a position and an attitude (roll/pitch/yaw of
+MAV_CMD_WAYPOINT_USER_1; NAV_WAYPOINT items keep roll = pitch = 0). As in the paper
+(Section 4) the pose is commanded as a step with zero linear and angular velocity,
+``x_bar^j = (w^j, 0_6)``. Optionally (``smoothing_s``; off by default, DESIGN.md seed 001
+item 8) the step is replaced by a minimum-jerk move of that duration from the previous
+command, with the matching velocity and acceleration feed-forward (eq. 25's ``v_bar_dot``,
+eq. 28's ``w_bar`` and ``w_bar_dot``), so the force does not jump at the switch.
+
+Sequencing
+----------
+* Arrival (default): the current item is reached when the position is inside its
+  acceptance radius AND the attitude error is below ``attitude_tolerance_rad``; then its
+  hold (``hold_s``) is waited out, as the planar loops do (``trajectory.advance``).
+* Timed (``timed_s``): the paper's schedule, item k (0-based) is commanded at
+  ``t0 + k * timed_s`` whatever the vehicle does, and the run is done at
+  ``t0 + n * timed_s``; t0 is the time of :meth:`OmniController.initial_memory`.
+
+The controller is pure: time comes from ``state.time_s``, everything else from the memory.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+from hexlink.airframe import OmniHexParams
+from hexlink.control.lyapunov import (
+    LyapunovDIMemory,
+    LyapunovGains,
+    PoseCommand,
+    lyapunov_di_step,
+    lyapunov_wrench,
+)
+from hexlink.control.omni_allocation import allocate
+from hexlink.control.route import Route, build_route
+from hexlink.geometry import euler_to_quat, quat_multiply, quat_to_euler
+from hexlink.mission.items import Waypoint
+from hexlink.state import VehicleState
+
+__all__ = [
+    "DEFAULT_ATTITUDE_TOLERANCE_RAD",
+    "OMNI_CONTROLLERS",
+    "OmniController",
+    "OmniMemory",
+    "OmniStepInfo",
+    "min_jerk",
+]
+
+OMNI_CONTROLLERS = ("lyapunov", "lyapunov-di")
+DEFAULT_ATTITUDE_TOLERANCE_RAD = math.radians(2.0)
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+_ZERO3: Vec3 = (0.0, 0.0, 0.0)
+# Slack on the timed schedule: t = steps * dt is not exactly k * timed_s in floating point.
+_TIME_EPS_S = 1e-9
+
+
+class OmniMemory(NamedTuple):
+    """What :class:`OmniController` keeps between steps.
+
+    Fields
+    ------
+    start_time_s : t0, when the first item was commanded (timed mode counts from it)
+    goal_quaternions : attitude of every route vertex, body (FRD) to NED; vertex 0 is the
+        attitude the vehicle started with, and a yaw of None keeps the heading in force
+    index : route vertex being commanded (1 = first mission item)
+    hold_until_s : end of the hold at the current vertex (< 0: not holding)
+    done : True once the last item is reached (arrival) or its slot ended (timed)
+    switch_time_s : when ``index`` became the current vertex
+    from_position_ned_m, from_quaternion : the command in force at that switch (where the
+        optional smoother starts from)
+    observer : ``lyapunov-di``'s disturbance observer (unused by ``lyapunov``)
+    """
+
+    start_time_s: float
+    goal_quaternions: tuple[Quat, ...]
+    index: int
+    hold_until_s: float
+    done: bool
+    switch_time_s: float
+    from_position_ned_m: Vec3
+    from_quaternion: Quat
+    observer: LyapunovDIMemory
+
+
+class OmniStepInfo(NamedTuple):
+    """Diagnostics of one step, for logs, plots, progress and segment metrics.
+
+    Fields
+    ------
+    command : the PoseCommand given to eq. 29 (the step, or the smoother's reference)
+    force_body_n, torque_body_nm : the wrench eq. 29 asked for, FRD (before allocation)
+    allocation_scale : factor in (0, 1] the allocation applied (1: the wrench fitted)
+    target_index : route vertex being commanded
+    done : the mission has ended
+    goal_position_ned_m, goal_quaternion : the current item's pose (the step target)
+    """
+
+    command: PoseCommand
+    force_body_n: Vec3
+    torque_body_nm: Vec3
+    allocation_scale: float
+    target_index: int
+    done: bool
+    goal_position_ned_m: Vec3
+    goal_quaternion: Quat
+
+
+def min_jerk(tau: float) -> tuple[float, float, float]:
+    """Minimum-jerk blend ``s = 10 tau^3 - 15 tau^4 + 6 tau^5`` and its first two
+    derivatives with respect to tau, for tau clamped to [0, 1]."""
+    if tau <= 0.0:
+        return 0.0, 0.0, 0.0
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0
+    t2 = tau * tau
+    return (
+        t2 * tau * (10.0 - 15.0 * tau + 6.0 * t2),
+        30.0 * t2 * (1.0 - 2.0 * tau + t2),
+        60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2),
+    )
+
+
+def _rotation_vector(q: Quat) -> Vec3:
+    """theta * n of a unit quaternion on the short way (|theta| <= pi)."""
+    w, x, y, z = q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
+    s = math.sqrt(x * x + y * y + z * z)
+    if s < 1e-12:
+        return (2.0 * x, 2.0 * y, 2.0 * z)
+    k = 2.0 * math.atan2(s, w) / s
+    return (k * x, k * y, k * z)
+
+
+def _exp(v: Vec3) -> Quat:
+    """Unit quaternion of the rotation vector v (inverse of :func:`_rotation_vector`)."""
+    angle = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if angle < 1e-12:
+        return (1.0, 0.5 * v[0], 0.5 * v[1], 0.5 * v[2])
+    k = math.sin(0.5 * angle) / angle
+    return (math.cos(0.5 * angle), k * v[0], k * v[1], k * v[2])
+
+
+def _angle(q: Quat, goal: Quat) -> float:
+    """Rotation angle (rad, 0..pi) between two attitudes."""
+    ew = abs(q[0] * goal[0] + q[1] * goal[1] + q[2] * goal[2] + q[3] * goal[3])
+    return 2.0 * math.acos(min(1.0, ew))
+
+
+@dataclass(frozen=True)
+class OmniController:
+    """A pure controller: ``step(state, memory) -> (thrusts_n, memory, info)``.
+
+    Attributes
+    ----------
+    name : ``lyapunov`` (eq. 29) or ``lyapunov-di`` (eq. 29 plus a disturbance estimate)
+    model : what the controller believes about the airframe; the plant may differ
+    route : vertex 0 = start, then one vertex per mission item (positions, yaw, radius, hold)
+    roll_pitch_rad : (roll, pitch) in rad per route vertex, ZYX like the items' p2/p3;
+        ``()`` means level everywhere (vertex 0's entry is ignored: the start attitude is
+        the vehicle's)
+    control_period_s : the period at which ``step`` is called (the observer's dt)
+    gains : K1, K2 of eq. 29 (the paper's by default)
+    timed_s : None for arrival sequencing, else the paper's fixed period per item, s
+    attitude_tolerance_rad : the attitude half of the arrival test
+    smoothing_s : None for the paper's steps, else the duration of the minimum-jerk move
+    """
+
+    name: str
+    model: OmniHexParams
+    route: Route
+    roll_pitch_rad: tuple[tuple[float, float], ...] = ()
+    control_period_s: float = 1.0 / 250.0
+    gains: LyapunovGains = field(default_factory=LyapunovGains)
+    timed_s: float | None = None
+    attitude_tolerance_rad: float = DEFAULT_ATTITUDE_TOLERANCE_RAD
+    smoothing_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.name not in OMNI_CONTROLLERS:
+            raise ValueError(f"unknown omni controller {self.name!r}")
+        if self.timed_s is not None and not (math.isfinite(self.timed_s) and self.timed_s > 0.0):
+            raise ValueError("timed_s must be a positive number of seconds")
+        if self.smoothing_s is not None and not (math.isfinite(self.smoothing_s) and self.smoothing_s > 0.0):
+            raise ValueError("smoothing_s must be a positive number of seconds")
+        if self.roll_pitch_rad and len(self.roll_pitch_rad) != len(self.route.vertices):
+            raise ValueError("roll_pitch_rad needs one (roll, pitch) per route vertex")
+
+    @classmethod
+    def from_waypoints(
+        cls,
+        name: str,
+        model: OmniHexParams,
+        waypoints: Sequence[Waypoint],
+        start_ned_m: Sequence[float] = (0.0, 0.0, 0.0),
+        **options,
+    ) -> OmniController:
+        """The controller for ``waypoints`` flown from ``start_ned_m``; ``options`` are the
+        remaining attributes (timed_s, gains, ...)."""
+        route = build_route(start_ned_m, waypoints)
+        tilts = ((0.0, 0.0),) + tuple((wp.roll_rad, wp.pitch_rad) for wp in waypoints)
+        return cls(name, model, route, tilts, **options)
+
+    def initial_memory(self, state: VehicleState) -> OmniMemory:
+        """Memory for a run starting at ``state`` (its time is t0 of the timed schedule)."""
+        yaw0 = quat_to_euler(state.quaternion)[2]
+        goals = [tuple(state.quaternion)]
+        for i in range(1, len(self.route.vertices)):
+            roll, pitch = self.roll_pitch_rad[i] if self.roll_pitch_rad else (0.0, 0.0)
+            yaw = self.route.yaw_goal_rad[i]
+            goals.append(euler_to_quat(roll, pitch, yaw0 if yaw is None else yaw))
+        start = tuple(state.position_ned_m)
+        index = min(1, self.route.last)
+        return OmniMemory(state.time_s, tuple(goals), index, -1.0, self.route.last == 0,
+                          state.time_s, start, tuple(state.quaternion), LyapunovDIMemory())
+
+    # --- sequencing --------------------------------------------------------------------
+
+    def _arrived(self, memory: OmniMemory, index: int, state: VehicleState) -> bool:
+        """Position inside the acceptance radius and attitude error below the tolerance."""
+        b = self.route.vertices[index]
+        p = state.position_ned_m
+        dn, de, dd = p[0] - b[0], p[1] - b[1], p[2] - b[2]
+        if dn * dn + de * de + dd * dd > self.route.radius_m[index] ** 2:
+            return False
+        return _angle(state.quaternion, memory.goal_quaternions[index]) <= self.attitude_tolerance_rad
+
+    def _sequence(self, state: VehicleState, memory: OmniMemory) -> tuple[int, float, bool]:
+        """(index, hold_until_s, done) after this step's arrival or schedule check."""
+        t = state.time_s
+        last = self.route.last
+        if self.timed_s is not None:
+            slot = math.floor((t - memory.start_time_s) / self.timed_s + _TIME_EPS_S)
+            return min(last, max(1, slot + 1)), -1.0, slot >= last
+        index, hold_until, done = memory.index, memory.hold_until_s, memory.done
+        # The planar loops' rule (trajectory.advance): arrive, wait out the hold, move on.
+        while not done and self._arrived(memory, index, state):
+            if self.route.hold_s[index] > 0.0:
+                if hold_until < 0.0:
+                    hold_until = t + self.route.hold_s[index]
+                if t < hold_until:
+                    break
+            hold_until = -1.0
+            if index == last:
+                done = True
+            else:
+                index += 1
+        return index, hold_until, done
+
+    def _command(self, memory: OmniMemory, t: float) -> PoseCommand:
+        """The pose command at t: a step (the paper) or the minimum-jerk reference."""
+        goal_p = self.route.vertices[memory.index]
+        goal_q = memory.goal_quaternions[memory.index]
+        if self.smoothing_s is None:
+            return PoseCommand(goal_p, goal_q)
+        duration = self.smoothing_s
+        s, ds, dds = min_jerk((t - memory.switch_time_s) / duration)
+        ds, dds = ds / duration, dds / (duration * duration)
+        a = memory.from_position_ned_m
+        delta = (goal_p[0] - a[0], goal_p[1] - a[1], goal_p[2] - a[2])
+        rel = quat_multiply((memory.from_quaternion[0], -memory.from_quaternion[1],
+                             -memory.from_quaternion[2], -memory.from_quaternion[3]), goal_q)
+        turn = _rotation_vector(rel)  # a fixed axis: the same in the from- and desired frames
+        quaternion = quat_multiply(memory.from_quaternion, _exp(tuple(s * c for c in turn)))
+        return PoseCommand(
+            tuple(a[k] + s * delta[k] for k in range(3)),
+            quaternion,
+            tuple(ds * c for c in delta),
+            tuple(ds * c for c in turn),
+            tuple(dds * c for c in delta),
+            tuple(dds * c for c in turn),
+        )
+
+    # --- the step ----------------------------------------------------------------------
+
+    def step(
+        self, state: VehicleState, memory: OmniMemory, disturbance=None
+    ) -> tuple[list[float], OmniMemory, OmniStepInfo]:
+        """One control period: signed thrusts (N) for rotors 1..6, the new memory, diagnostics.
+
+        Eq. 29 gives the body wrench for the current pose command; eq. 9 (with the
+        allocation's uniform scaling at the thrust limits) turns it into rotor thrusts.
+        ``disturbance`` exists for the shape shared with the planar controller; seed 000's
+        command noise has no meaning here, so it must be None.
+        """
+        if disturbance is not None:
+            raise ValueError("the omni controllers take no command disturbance")
+        t = state.time_s
+        index, hold_until, done = self._sequence(state, memory)
+        if index != memory.index:
+            # The smoother starts from the command in force at the switch.
+            previous = self._command(memory, t)
+            memory = memory._replace(index=index, switch_time_s=t,
+                                     from_position_ned_m=previous.position_ned_m,
+                                     from_quaternion=previous.quaternion)
+        memory = memory._replace(hold_until_s=hold_until, done=done)
+        command = self._command(memory, t)
+        if self.name == "lyapunov":
+            force, torque = lyapunov_wrench(state, command, self.model, self.gains)
+        else:
+            force, torque, observer = lyapunov_di_step(
+                state, command, memory.observer, self.model, self.gains, self.control_period_s
+            )
+            memory = memory._replace(observer=observer)
+        allocation = allocate(force, torque, self.model)
+        info = OmniStepInfo(command, force, torque, allocation.scale, index, done,
+                            self.route.vertices[index], memory.goal_quaternions[index])
+        return list(allocation.thrusts_n), memory, info
+

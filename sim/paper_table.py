@@ -1,0 +1,60 @@
+"""Reproduce README's seed 000 table: ``python -m sim.paper_table``.
+
+Flies the paper's five test missions with both planar controllers (test 5 with the
+paper's noise, ten seeds, as the paper does) and prints a Markdown table of the offsets
+beside the paper's own figures. Each row is what ``hexsim run MISSION --controller C
+[--noise SEED] --json`` reports.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from hexlink.mission.files import load_mission
+from hexlink.mission.items import mission_to_waypoints
+from sim.closed_loop import RunConfig, fly_planar
+
+MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+
+# Section 4 of seed 000: (mean, std, max) trajectory offset in metres. Test 2's mean above
+# its max and test 5's std range are the paper's own (DESIGN.md section 6, item 15).
+PAPER = {
+    1: (0.2, 0.42, 1.13),
+    2: (0.9, 0.022, 0.42),
+    3: (0.62, 0.032, 1.21),
+    4: (0.62, 0.29, 1.43),
+    5: (0.58, 0.26, 1.31),
+}
+
+
+def _fly(test: int, controller: str) -> tuple[float, float, float, float]:
+    waypoints = mission_to_waypoints(load_mission(MISSIONS / f"seed000_test{test}.plan"))
+    seeds = range(10) if test == 5 else [None]
+    runs = [fly_planar(waypoints, controller, config=RunConfig(noise_seed=s)) for s in seeds]
+    n = len(runs)
+    return (
+        sum(r.offset.mean for r in runs) / n,
+        sum(r.offset.std for r in runs) / n,
+        max(r.offset.max for r in runs),
+        sum(r.flight_time_s for r in runs) / n,
+    )
+
+
+def main() -> int:
+    rows = ["| test | paper mean / std / max (m) | lelkov mean / std / max (m) | path mean / std / max (m) "
+            "| flight time lelkov / path (s) |",
+            "|---|---|---|---|---|"]
+    for test, (pm, ps, px) in PAPER.items():
+        print(f"flying test {test} ...", file=sys.stderr)
+        lm, ls, lx, lt = _fly(test, "lelkov")
+        qm, qs, qx, qt = _fly(test, "path")
+        label = f"{test} (10 noise seeds)" if test == 5 else str(test)
+        rows.append(f"| {label} | {pm:.2f} / {ps:.3f} / {px:.2f} | {lm:.2f} / {ls:.2f} / {lx:.2f} "
+                    f"| {qm:.3f} / {qs:.3f} / {qx:.3f} | {lt:.1f} / {qt:.1f} |")
+    print("\n".join(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
