@@ -26,11 +26,11 @@ else:  # pragma: no cover - exercised on 3.10 only
     import tomli as tomllib
 
 __all__ = [
-    "AirframeError",
-    "PlanarHexParams",
-    "OmniHexParams",
-    "Airframe",
     "AIRFRAME_NAMES",
+    "Airframe",
+    "AirframeError",
+    "OmniHexParams",
+    "PlanarHexParams",
     "load_airframe",
 ]
 
@@ -98,7 +98,7 @@ class OmniHexParams:
     name: str = "fully actuated non-planar hexarotor (seed 001)"
 
 
-Airframe = Union[PlanarHexParams, OmniHexParams]
+Airframe = Union[PlanarHexParams, OmniHexParams]  # noqa: UP007 - a runtime alias on 3.10 too
 
 _CLASSES = {"planar-hex": PlanarHexParams, "omni-hex": OmniHexParams}
 

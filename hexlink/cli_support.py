@@ -10,9 +10,9 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from typing import Sequence
+from collections.abc import Sequence
 
-__all__ = ["UserError", "Subcommand", "run_cli"]
+__all__ = ["Subcommand", "UserError", "run_cli"]
 
 
 class UserError(Exception):

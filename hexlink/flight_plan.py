@@ -12,13 +12,14 @@ keeps flying the old one until then.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol, Sequence
+from typing import Protocol
 
 from hexlink.mission.items import Mission, Waypoint
 from hexlink.state import VehicleState
 
-__all__ = ["PlanKind", "FlightPlan", "FlightProgress", "IDLE_PLAN", "VehicleProtocol"]
+__all__ = ["IDLE_PLAN", "FlightPlan", "FlightProgress", "PlanKind", "VehicleProtocol"]
 
 
 class PlanKind:

@@ -15,17 +15,17 @@ import math
 import pymap3d
 
 __all__ = [
-    "wrap_pi",
-    "euler_to_quat",
-    "quat_to_euler",
-    "quat_to_dcm",
-    "quat_multiply",
-    "quat_conjugate",
-    "quat_normalize",
-    "euler_rates_to_body_rates",
     "body_rates_to_euler_rates",
+    "euler_rates_to_body_rates",
+    "euler_to_quat",
     "geodetic_to_ned",
     "ned_to_geodetic",
+    "quat_conjugate",
+    "quat_multiply",
+    "quat_normalize",
+    "quat_to_dcm",
+    "quat_to_euler",
+    "wrap_pi",
 ]
 
 _TWO_PI = 2.0 * math.pi

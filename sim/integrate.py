@@ -7,7 +7,7 @@ in microseconds (see the rotorpy note in STYLE.md).
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 __all__ = ["rk4_step"]
 

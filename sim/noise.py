@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CommandNoise", "CommandDisturbance"]
+__all__ = ["CommandDisturbance", "CommandNoise"]
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,7 @@ class CommandNoise:
         self._next = 0
 
     @classmethod
-    def from_seed(cls, seed: int) -> "CommandNoise":
+    def from_seed(cls, seed: int) -> CommandNoise:
         rng = np.random.default_rng(seed)
         # The paper gives the noise's mean as 1 to 8 percent: positive, drawn per channel.
         bias = rng.uniform(0.01, 0.08, size=4)

@@ -42,9 +42,9 @@ def _fly(test: int, controller: str) -> tuple[float, float, float, float]:
 
 
 def main() -> int:
-    rows = ["| test | paper mean / std / max (m) | lelkov mean / std / max (m) | path mean / std / max (m) "
-            "| flight time lelkov / path (s) |",
-            "|---|---|---|---|---|"]
+    header = ("| test | paper mean / std / max (m) | lelkov mean / std / max (m) "
+              "| path mean / std / max (m) | flight time lelkov / path (s) |")
+    rows = [header, "|---|---|---|---|---|"]
     for test, (pm, ps, px) in PAPER.items():
         print(f"flying test {test} ...", file=sys.stderr)
         lm, ls, lx, lt = _fly(test, "lelkov")

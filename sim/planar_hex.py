@@ -39,16 +39,16 @@ from sim.motors import clamp_thrusts
 from sim.wind import CALM, Wind
 
 __all__ = [
-    "PlanarPlantConfig",
     "STATE_SIZE",
+    "PlanarPlantConfig",
+    "apply_ground",
     "derivative",
     "derivative_from_wrench",
-    "rotor_wrench",
     "initial_state",
-    "step",
-    "apply_ground",
-    "to_vehicle_state",
     "motor_moments",
+    "rotor_wrench",
+    "step",
+    "to_vehicle_state",
 ]
 
 STATE_SIZE = 12

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Wind", "CALM"]
+__all__ = ["CALM", "Wind"]
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ def test_eq7_limits_are_relative_to_the_leg_and_floored():
     route = build_route((0, 0, 0), [Waypoint((30.0, 40.0, 0.0))])
     memory = initial_guidance_memory(route, state_at((0, 0, 0)))
     cmd, _ = lelkov_guidance_step(state_at((0, 0, 0)), route, memory, LelkovGains(), 0.004)
-    vn, ve, vd = cmd.velocity_ned_mps
+    vn, ve, _ = cmd.velocity_ned_mps
     assert vn == pytest.approx(3.0 * 30 / 50)  # v_max |L_x| / L (erratum 13)
     assert ve == pytest.approx(3.0 * 40 / 50)
     # Across the leg the limit is the floor, not zero, so a cross error is corrected (14).

@@ -72,7 +72,7 @@ def wp(lat, lon, alt, command=16):
     ],
 )
 def test_bad_input_is_one_sentence_and_nonzero(capsys, tmp_path, make_args, words):
-    code, out, err = run_cli(capsys, *make_args(tmp_path))
+    code, _, err = run_cli(capsys, *make_args(tmp_path))
     assert code != 0
     lines = [line for line in err.strip().splitlines() if line]
     assert len(lines) == 1 and lines[0].startswith("hexsim: error: ")
@@ -83,6 +83,6 @@ def test_bad_input_is_one_sentence_and_nonzero(capsys, tmp_path, make_args, word
 
 def test_bad_input_through_the_real_console_script(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "sim.cli", "run", str(tmp_path / "nope.plan")],
-                          capture_output=True, text=True, timeout=60)
+                          capture_output=True, text=True, timeout=60, check=False)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and "nope.plan" in proc.stderr

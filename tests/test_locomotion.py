@@ -22,16 +22,16 @@ P = PlanarHexParams()
 DT_CONTROL = 0.004
 
 
-def hold_velocity(command_fn, seconds, start=(0.0, 0.0, -50.0), yaw=0.0, gains=LocomotionGains()):
+def hold_velocity(command_fn, seconds, start=(0.0, 0.0, -50.0), yaw=0.0, gains=None):
     """Fly the locomotion loop alone on the plant; returns the sampled (t, state) list."""
     config = planar_hex.PlanarPlantConfig(P)
     x = planar_hex.initial_state(start, yaw)
     memory = initial_locomotion_memory()
-    k = locomotion_constants(gains, P)
+    k = locomotion_constants(gains or LocomotionGains(), P)
     rows = mixer_matrix(P)
     samples = []
     t = 0.0
-    for n in range(int(round(seconds / DT_CONTROL))):
+    for _ in range(round(seconds / DT_CONTROL)):
         state = planar_hex.to_vehicle_state(t, x)
         samples.append((t, state))
         out, memory = locomotion_step(state, command_fn(t), memory, k, DT_CONTROL)
@@ -90,7 +90,7 @@ def test_printed_damping_sign_diverges_erratum_1():
     bad = LocomotionGains(n2=-1.35, n4=-1.35)  # -(-n2) reproduces the printed sign
     cmd = VelocityCommand((1.0, 0.0, 0.0), 0.0, 0.0)
     samples = hold_velocity(lambda t: cmd, 6.0, gains=bad)
-    roll, pitch, _ = quat_to_euler(samples[-1][1].quaternion)
+    _, pitch, _ = quat_to_euler(samples[-1][1].quaternion)
     worst = max(abs(s.velocity_ned_mps[0] - 1.0) for _, s in samples[-50:])
     assert worst > 1.0 or abs(pitch) > math.radians(35)
 

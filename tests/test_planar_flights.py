@@ -6,7 +6,7 @@ thrusts stay within 0..25 N; ``lelkov`` keeps the paper's 1.5 m bound; ``path`` 
 no more than 1.15x ``lelkov``'s flight time.
 """
 
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import pytest
@@ -21,7 +21,7 @@ OURS = ["climb_descent.plan", "sharp_corners.plan", "heading_wrap.plan", "south_
 NOISE_SEEDS = range(10)
 
 
-@lru_cache(maxsize=None)
+@cache
 def flight(mission: str, controller: str, noise_seed: int | None = None):
     waypoints = mission_to_waypoints(load_mission(MISSIONS / mission), attitude_items=False)
     return fly_planar(waypoints, controller, config=RunConfig(noise_seed=noise_seed))

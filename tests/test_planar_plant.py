@@ -16,7 +16,7 @@ DT = 0.001
 
 
 def fly(x, thrusts, seconds, config=CONFIG):
-    for k in range(int(round(seconds / DT))):
+    for k in range(round(seconds / DT)):
         x = planar_hex.step(k * DT, x, thrusts, config, DT)
     return x
 

@@ -29,13 +29,13 @@ from hexlink.geometry import quat_to_euler, wrap_pi
 from hexlink.state import VehicleState
 
 __all__ = [
+    "LocomotionConstants",
     "LocomotionGains",
-    "VelocityCommand",
     "LocomotionMemory",
     "LocomotionOutput",
-    "LocomotionConstants",
-    "locomotion_constants",
+    "VelocityCommand",
     "initial_locomotion_memory",
+    "locomotion_constants",
     "locomotion_step",
     "velocity_lag_s",
     "velocity_response_inverse",

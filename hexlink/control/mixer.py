@@ -18,7 +18,7 @@ import numpy as np
 
 from hexlink.airframe import PlanarHexParams
 
-__all__ = ["allocation_matrix", "mixer_matrix", "mix", "mix_saturated", "desaturate"]
+__all__ = ["allocation_matrix", "desaturate", "mix", "mix_saturated", "mixer_matrix"]
 
 
 def allocation_matrix(params: PlanarHexParams) -> np.ndarray:

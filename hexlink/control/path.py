@@ -36,8 +36,15 @@ from hexlink.control.route import Route
 from hexlink.geometry import quat_to_euler, wrap_pi
 from hexlink.state import VehicleState
 
-__all__ = ["PathGains", "PathPlan", "PathMemory", "make_path_plan", "initial_path_memory", "path_guidance_step",
-           "corner_speeds"]
+__all__ = [
+    "PathGains",
+    "PathMemory",
+    "PathPlan",
+    "corner_speeds",
+    "initial_path_memory",
+    "make_path_plan",
+    "path_guidance_step",
+]
 
 
 @dataclass(frozen=True)

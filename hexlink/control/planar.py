@@ -26,7 +26,7 @@ from hexlink.control.mixer import desaturate, mixer_matrix
 from hexlink.control.route import Route
 from hexlink.state import VehicleState
 
-__all__ = ["PLANAR_CONTROLLERS", "PlanarMemory", "PlanarStepInfo", "PlanarController"]
+__all__ = ["PLANAR_CONTROLLERS", "PlanarController", "PlanarMemory", "PlanarStepInfo"]
 
 PLANAR_CONTROLLERS = ("lelkov", "path")
 

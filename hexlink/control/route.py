@@ -7,12 +7,12 @@ loops keep their progress (the index of the vertex they fly to) in their own mem
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 from hexlink.mission.items import Waypoint
 
-__all__ = ["Route", "build_route", "DEFAULT_ACCEPTANCE_RADIUS_M"]
+__all__ = ["DEFAULT_ACCEPTANCE_RADIUS_M", "Route", "build_route"]
 
 DEFAULT_ACCEPTANCE_RADIUS_M = 0.5
 

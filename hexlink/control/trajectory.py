@@ -13,7 +13,6 @@ limits (eqs. 6-7), the errata of DESIGN.md section 6 applied:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -22,7 +21,7 @@ from hexlink.control.route import Route
 from hexlink.geometry import quat_to_euler, wrap_pi
 from hexlink.state import VehicleState
 
-__all__ = ["LelkovGains", "GuidanceMemory", "initial_guidance_memory", "lelkov_guidance_step", "advance"]
+__all__ = ["GuidanceMemory", "LelkovGains", "advance", "initial_guidance_memory", "lelkov_guidance_step"]
 
 
 @dataclass(frozen=True)
@@ -91,7 +90,7 @@ def lelkov_guidance_step(
     index = memory.index
     goal = route.vertices[index]
     vn, ve, vd = state.velocity_ned_mps
-    _, t, length = route.leg(index)
+    _, t, _ = route.leg(index)
     vmax = route.speed_mps[index] or gains.max_speed_mps
     floor = gains.limit_floor_fraction * vmax
     lim_n = max(vmax * abs(t[0]), floor)

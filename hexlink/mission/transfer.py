@@ -28,7 +28,6 @@ from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from hexlink.mission import validate as _validate
 from hexlink.mission.items import GLOBAL_FRAMES, LOCAL_FRAMES, MissionItem
 from hexlink.mission.validate import ItemProblem, validate_item
 

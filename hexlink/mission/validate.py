@@ -7,16 +7,16 @@ MAVLink mission transfer (which answers the result code in MISSION_ACK).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as _mav
 
 from hexlink.mission.items import (
     GLOBAL_FRAMES,
     MAV_CMD_DO_CHANGE_SPEED,
-    MAV_FRAME_MISSION,
     MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    MAV_FRAME_MISSION,
     SUPPORTED_COMMANDS,
     SUPPORTED_FRAMES,
     MissionItem,
@@ -25,13 +25,13 @@ from hexlink.mission.items import (
 __all__ = [
     "MAV_MISSION_ACCEPTED",
     "MAV_MISSION_ERROR",
-    "MAV_MISSION_UNSUPPORTED_FRAME",
-    "MAV_MISSION_UNSUPPORTED",
-    "MAV_MISSION_NO_SPACE",
     "MAV_MISSION_INVALID_PARAM5_X",
     "MAV_MISSION_INVALID_PARAM6_Y",
     "MAV_MISSION_INVALID_PARAM7",
     "MAV_MISSION_INVALID_SEQUENCE",
+    "MAV_MISSION_NO_SPACE",
+    "MAV_MISSION_UNSUPPORTED",
+    "MAV_MISSION_UNSUPPORTED_FRAME",
     "ItemProblem",
     "validate_item",
     "validate_items",
