@@ -157,13 +157,13 @@ def _route_length(route: Route) -> float:
 class _PlantHooks:
     """What the shared loop needs to know about one airframe's plant.
 
-    step(t, x, thrusts) -> x one physics step later; state(t, x) -> VehicleState;
+    step(t, x, thrusts, n) -> x after n physics steps with the thrusts held; state(t, x) -> VehicleState;
     record(trace, x, state, info) appends the airframe's own sample fields (Euler angles
     and extras); moved(x) is True once the vehicle has left its start; diverged(t, x) is
     None or the reason, in words, the run blew up.
     """
 
-    step: Callable[[float, list[float], Sequence[float]], list[float]]
+    step: Callable[[float, list[float], Sequence[float], int], list[float]]
     state: Callable[[float, list[float]], VehicleState]
     record: Callable[[Trace, list[float], VehicleState, Any], None]
     moved: Callable[[list[float]], bool]
@@ -238,10 +238,9 @@ def _fly(
         if progress is not None and t - last_progress_t >= 1.0:
             last_progress_t = t
             progress(t, _reached(route, info.target_index, info.done), total)
-        for _ in range(ratio):
-            x = hooks.step(t, x, thrusts)
-            steps += 1
-            t = steps * dt
+        x = hooks.step(t, x, thrusts, ratio)
+        steps += ratio
+        t = steps * dt
         why = hooks.diverged(t, x)
         if why is not None:
             status, reason = RunStatus.DIVERGED, why
@@ -314,7 +313,7 @@ def fly_planar(
         return None
 
     hooks = _PlantHooks(
-        step=lambda t, x, u: planar_hex.step(t, x, u, plant, dt),
+        step=lambda t, x, u, n: planar_hex.step_held(t, x, u, plant, dt, n),
         state=planar_hex.to_vehicle_state,
         record=record,
         moved=lambda x: (abs(x[1]) + abs(x[3]) + abs(x[5])) > 1e-3,
@@ -413,9 +412,14 @@ def fly_omni(
             return f"the body rate passed {config.max_body_rate_radps:g} rad/s at t = {t:.2f} s"
         return None
 
+    def step_held(t: float, x: list[float], u: Sequence[float], n: int) -> list[float]:
+        u = omni_hex.clamp_thrusts(u, plant)  # the rotors give no more than the plant's limits
+        for k in range(n):
+            x = omni_hex.step(t + k * dt, x, u, plant, dt)
+        return x
+
     hooks = _PlantHooks(
-        # The rotors cannot give more than the plant's limits, whatever was asked.
-        step=lambda t, x, u: omni_hex.step(t, x, omni_hex.clamp_thrusts(u, plant), plant, dt),
+        step=step_held,
         state=omni_hex.to_vehicle_state,
         record=record,
         moved=moved,

@@ -48,6 +48,7 @@ __all__ = [
     "motor_moments",
     "rotor_wrench",
     "step",
+    "step_held",
     "to_vehicle_state",
 ]
 
@@ -185,10 +186,20 @@ def apply_ground(x: list[float], u, config: PlanarPlantConfig) -> list[float]:
 
 def step(t_s: float, x, u, config: PlanarPlantConfig, dt_s: float) -> list[float]:
     """Advance one fixed RK4 step with the thrusts ``u`` clamped to the motor limits."""
+    return step_held(t_s, x, u, config, dt_s, 1)
+
+
+def step_held(t_s: float, x, u, config: PlanarPlantConfig, dt_s: float, steps: int) -> list[float]:
+    """``steps`` RK4 steps with the thrusts ``u`` held (a control period of a slower
+    controller), summing the rotors' wrench once: the same numbers as ``steps`` calls of
+    :func:`step`, in less time."""
     p = config.airframe
     u = clamp_thrusts(u, p.thrust_min_n, p.thrust_max_n)
-    x = rk4_step(derivative_from_wrench, t_s, x, rotor_wrench(u, p), config, dt_s)
-    return apply_ground(x, u, config)
+    wrench = rotor_wrench(u, p)
+    for k in range(steps):
+        x = rk4_step(derivative_from_wrench, t_s + k * dt_s, x, wrench, config, dt_s)
+        x = apply_ground(x, u, config)
+    return x
 
 
 def to_vehicle_state(t_s: float, x) -> VehicleState:
