@@ -13,6 +13,7 @@ limits (eqs. 6-7), the errata of DESIGN.md section 6 applied:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -60,7 +61,7 @@ def _arrived(route: Route, index: int, position) -> bool:
     rn, re, rd = position[0] - b[0], position[1] - b[1], position[2] - b[2]
     if rn * rn + re * re + rd * rd <= route.radius_m[index] ** 2:
         return True
-    _, t, length = route.leg(index)
+    _, t, length = route.legs[index]
     return length > 0.0 and rn * t[0] + re * t[1] + rd * t[2] >= 0.0
 
 
@@ -86,11 +87,12 @@ def lelkov_guidance_step(
 ) -> tuple[VelocityCommand, GuidanceMemory]:
     """Eqs. 6-7: desired velocities and heading rate towards the current waypoint."""
     position = state.position_ned_m
-    memory = advance(route, memory, position, state.time_s, _arrived)
+    if memory.done or _arrived(route, memory.index, position):
+        memory = advance(route, memory, position, state.time_s, _arrived)
     index = memory.index
     goal = route.vertices[index]
     vn, ve, vd = state.velocity_ned_mps
-    _, t, _ = route.leg(index)
+    _, t, _ = route.legs[index]
     vmax = route.speed_mps[index] or gains.max_speed_mps
     floor = gains.limit_floor_fraction * vmax
     lim_n = max(vmax * abs(t[0]), floor)
@@ -103,8 +105,10 @@ def lelkov_guidance_step(
     ve_d = -lim_e if ve_d < -lim_e else lim_e if ve_d > lim_e else ve_d
     vd_d = -lim_d if vd_d < -lim_d else lim_d if vd_d > lim_d else vd_d
 
-    # Heading (eq. 6, errata 11 and 12): a rate from the wrapped error, integrated.
-    _, _, yaw = quat_to_euler(state.quaternion)
+    # Heading (eq. 6, errata 11 and 12): a rate from the wrapped error, integrated. Only
+    # the yaw of the ZYX angles is needed (geometry.quat_to_euler's third angle).
+    qw, qx, qy, qz = state.quaternion
+    yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
     yaw_goal = route.yaw_goal_rad[index]
     if yaw_goal is None:
         yaw_goal = memory.yaw_ref
