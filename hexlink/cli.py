@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from hexlink.cli_support import Subcommand, run_cli
 
@@ -13,6 +13,15 @@ COMMANDS = [
     Subcommand("report", "hexlink.report", "numbers and plots from a .tlog (ours or another autopilot's)",
                "Read a telemetry log, compute the trajectory offset against the mission it "
                "holds, and draw the path, offset, attitude and motor thrusts."),
+    Subcommand("companion", "hexlink.companion", "run the companion: plant link, vehicle, controller, GCS link"),
+    Subcommand("sitl", "hexlink.sitl", "fly the plant and the companion together (two processes)"),
+    Subcommand("mission", "hexlink.gcs_commands", "upload, download or clear the vehicle's mission",
+               "Upload a .plan or QGC WPL mission file to the vehicle, download its mission "
+               "to a file, or clear it, over MAVLink."),
+    Subcommand("arm", "hexlink.gcs_commands", "arm the vehicle over MAVLink"),
+    Subcommand("start", "hexlink.gcs_commands", "start or resume the mission (AUTO.MISSION)"),
+    Subcommand("hold", "hexlink.gcs_commands", "hold position (AUTO.LOITER)"),
+    Subcommand("land", "hexlink.gcs_commands", "land where the vehicle is (NAV_LAND)"),
 ]
 
 

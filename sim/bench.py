@@ -130,7 +130,26 @@ def omni_benchmarks(quick: bool = False) -> dict:
     return figures
 
 
-BENCHMARKS: list[Callable[[bool], dict]] = [planar_benchmarks, omni_benchmarks]
+def sitl_benchmarks(quick: bool = False) -> dict:
+    """The lockstep SITL pair: two processes, real UDP on 127.0.0.1, 250 Hz control, seed
+    000 test 4's route with the path controller (quick: its first 10 s of sim time)."""
+    from hexlink.mission.items import (
+        MAV_CMD_NAV_WAYPOINT,
+        MAV_FRAME_LOCAL_NED,
+        Mission,
+        MissionItem,
+    )
+    from hexlink.sitl import SitlOptions, fly_sitl
+    from sim.closed_loop import RunConfig
+
+    items = tuple(MissionItem(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_LOCAL_NED, n, e, -h, param4=math.degrees(yaw))
+                  for n, e, h, yaw in _TEST4)
+    run = fly_sitl(Mission(items, (47.397742, 8.545594, 488.0)), PlanarHexParams(), "planar-hex", "path",
+                   SitlOptions(lockstep=True, gcs_port=0), config=RunConfig(max_time_s=10.0 if quick else None))
+    return {"sitl_lockstep_realtime_factor": round(run.result.realtime_factor, 1)}
+
+
+BENCHMARKS: list[Callable[[bool], dict]] = [planar_benchmarks, omni_benchmarks, sitl_benchmarks]
 
 
 def _merge(into: dict, new: dict) -> None:

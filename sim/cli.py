@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 from hexlink.cli_support import Subcommand, run_cli
 
@@ -11,6 +11,7 @@ COMMANDS = [
                "Fly a mission file in-process: the plant and a hexlink controller in one loop, "
                "no sockets, as fast as the machine allows. Prints progress and a summary, or "
                "with --json one object on the last line."),
+    Subcommand("plant", "sim.plant_command", "serve the plant over MAVLink/UDP (lockstep or real time)"),
 ]
 
 

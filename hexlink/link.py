@@ -1,0 +1,390 @@
+"""MAVLink over UDP: the only module in ``hexlink`` that owns sockets (DESIGN.md section 2).
+
+A :class:`UdpEndpoint` is one bound UDP socket speaking MAVLink 2 as system 1, component 1
+(MAVLINK.md "Identity and transport"). Both links use it:
+
+* the **plant link**: the companion binds an ephemeral port and talks to the plant's
+  address (the plant, ``sim/plant.py``, binds its well-known port with the same class);
+* the **GCS link**: the companion binds ``127.0.0.1:14580``, remembers every peer (the
+  address each system/component last wrote from), answers all of them and also pushes to
+  ``127.0.0.1:14550`` so QGroundControl finds the vehicle.
+
+Each datagram is framed and decoded on its own (:func:`split_packets`, then one reused
+pymavlink ``MAVLink`` object's ``decode``), so garbage, a truncated frame or a bad CRC costs
+that packet only and never leaves a parser out of step for the next datagram. Packets whose
+id the caller does not ask for are CRC-checked but not decoded (decoding builds a Python
+object per field: it is the costly half at 250 Hz).
+
+Signing (MAVLINK.md "Signing"): with ``signing_key`` every packet sent is signed; received
+packets are still delivered when unsigned or wrongly signed, with ``msg._signed`` False, so
+that the vehicle (which knows which messages change anything) decides what to refuse.
+Pass ``accept_unsigned`` to refuse at the link instead.
+"""
+
+from __future__ import annotations
+
+import errno
+import select
+import socket
+import struct
+import time
+from collections.abc import Callable, Collection
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
+from fastcrc import crc16
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from hexlink.cli_support import UserError
+
+if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)
+    from typing_extensions import Self
+
+__all__ = [
+    "DEFAULT_HOST",
+    "GCS_PORT",
+    "PLANT_PORT",
+    "QGC_PORT",
+    "EndpointCounters",
+    "MessageLayout",
+    "Packet",
+    "UdpEndpoint",
+    "frame_size",
+    "mavlink",
+    "parse_address",
+]
+
+DEFAULT_HOST = "127.0.0.1"
+PLANT_PORT = 4560  # PX4's simulator port
+GCS_PORT = 14580
+QGC_PORT = 14550  # QGroundControl listens here by default
+
+Address = tuple[str, int]
+
+_V1, _V2 = 0xFE, 0xFD
+_V1_OVERHEAD = 8  # magic, len, seq, sys, comp, msgid, crc16
+_V2_OVERHEAD = 12  # magic, len, incompat, compat, seq, sys, comp, msgid(3), crc16
+_SIGNATURE_LEN = 13
+_IFLAG_SIGNED = 0x01
+_MAX_DATAGRAM = 65535
+_CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mavlink.mavlink_map.items()}
+_mcrf4xx = crc16.mcrf4xx
+# MAVLink 2 signing timestamps count 10 us units from 2015-01-01 00:00 UTC.
+_SIGNING_EPOCH_S = 1420070400
+
+
+class Packet(NamedTuple):
+    """One valid packet of a received datagram.
+
+    ``msg`` is the decoded pymavlink message, or None when its id was not asked for
+    (``raw`` is then CRC-checked but not decoded). ``raw`` is the packet exactly as it came.
+    """
+
+    msgid: int
+    sysid: int
+    compid: int
+    raw: bytes
+    msg: object | None
+
+
+@dataclass
+class EndpointCounters:
+    """What an endpoint saw and sent; tests and stats lines read these."""
+
+    datagrams_in: int = 0
+    packets_in: int = 0
+    bad_packets: int = 0  # garbage bytes, truncated frames, bad CRC, refused signatures
+    unknown_packets: int = 0  # message ids the dialect does not know
+    datagrams_out: int = 0
+    send_errors: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return dict(self.__dict__)
+
+
+def parse_address(text: str, default_host: str = DEFAULT_HOST) -> Address:
+    """``HOST:PORT`` or ``PORT`` as an address; raises :class:`UserError` in one sentence."""
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = default_host, text
+    try:
+        number = int(port)
+    except ValueError:
+        number = -1
+    if not 0 <= number <= 65535:
+        raise UserError(f"{text!r} is not an address: expected HOST:PORT with a port 0-65535")
+    return (host or default_host, number)
+
+
+def frame_size(data: bytes, i: int) -> int:
+    """Length of the MAVLink frame that would start at ``data[i]`` (0: no magic there or
+    unknown incompat flags); it may run past the end of ``data``."""
+    magic = data[i]
+    n = len(data)
+    if magic == _V2 and i + 3 <= n and not data[i + 2] & ~_IFLAG_SIGNED:
+        return _V2_OVERHEAD + data[i + 1] + (_SIGNATURE_LEN if data[i + 2] & _IFLAG_SIGNED else 0)
+    if magic == _V1 and i + 2 <= n:
+        return _V1_OVERHEAD + data[i + 1]
+    return 0
+
+
+def _header(packet: bytes) -> tuple[int, int, int, int]:
+    """(msgid, sysid, compid, trailer length: crc + signature) of a framed packet."""
+    if packet[0] == _V2:
+        trailer = 2 + (_SIGNATURE_LEN if packet[2] & _IFLAG_SIGNED else 0)
+        return packet[7] | packet[8] << 8 | packet[9] << 16, packet[5], packet[6], trailer
+    return packet[5], packet[3], packet[4], 2
+
+
+def _crc_ok(packet: bytes, msgid: int, trailer: int) -> bool:
+    extra = _CRC_EXTRA.get(msgid)
+    if extra is None:
+        return False
+    end = len(packet) - trailer
+    crc = _mcrf4xx(bytes((extra,)), _mcrf4xx(packet[1:end]))
+    return crc == packet[end] | packet[end + 1] << 8
+
+
+_V2_HEADER = struct.Struct("<BBBBBBBHB")
+
+
+class MessageLayout:
+    """One message type's wire layout, precompiled: pack and unpack without pymavlink objects.
+
+    The 250 Hz messages of the plant link (ODOMETRY, HIL_STATE_QUATERNION,
+    HIL_ACTUATOR_CONTROLS) go through this: the bytes are exactly pymavlink's (MAVLink 2,
+    unsigned, trailing zeros stripped; tests compare them), at a fraction of the cost.
+    Values are in wire order (pymavlink's ``ordered_fieldnames``, arrays flattened).
+    """
+
+    def __init__(self, msgclass):
+        self.msgid: int = msgclass.id
+        self.name: str = msgclass.msgname
+        self.struct: struct.Struct = msgclass.unpacker
+        self.size = self.struct.size
+        self._extra = bytes((msgclass.crc_extra,))
+        self._id_low, self._id_high = self.msgid & 0xFFFF, self.msgid >> 16
+
+    def pack(self, seq: int, src_system: int, src_component: int, *values) -> bytes:
+        """The packet of ``values`` (wire order) with the given sequence number and identity."""
+        payload = self.struct.pack(*values).rstrip(b"\x00") or b"\x00"
+        header = _V2_HEADER.pack(_V2, len(payload), 0, 0, seq, src_system, src_component,
+                                 self._id_low, self._id_high)
+        crc = _mcrf4xx(self._extra, _mcrf4xx(payload, _mcrf4xx(header[1:])))
+        return header + payload + crc.to_bytes(2, "little")
+
+    def unpack(self, raw: bytes) -> tuple:
+        """The values (wire order) of a CRC-checked packet of this type (v1 or v2)."""
+        if raw[0] == _V2:
+            end = len(raw) - 2 - (_SIGNATURE_LEN if raw[2] & _IFLAG_SIGNED else 0)
+            payload = raw[10:end]
+        else:
+            payload = raw[6:-2]
+        if len(payload) < self.size:  # MAVLink 2 strips trailing zeros
+            payload = payload + bytes(self.size - len(payload))
+        return self.struct.unpack(payload[:self.size])
+
+
+class UdpEndpoint:
+    """A bound UDP socket that sends and receives MAVLink 2 packets.
+
+    Parameters
+    ----------
+    bind : (host, port) to listen on; port 0 takes a free one (see :attr:`address`).
+    src_system, src_component : the identity of what this endpoint sends.
+    signing_key : 32-byte MAVLink 2 signing key, or None for no signing.
+    accept_unsigned : with a key, ``accept_unsigned(msgid) -> bool`` for packets without a
+        good signature; None delivers them marked ``msg._signed = False``.
+    push_to : addresses :meth:`broadcast` always sends to besides the known peers.
+    decode_ids : message ids to decode (None: all); others arrive with ``msg`` None.
+
+    Raises
+    ------
+    UserError
+        The port is in use or the address cannot be bound (one sentence naming it).
+    """
+
+    def __init__(
+        self,
+        bind: Address = (DEFAULT_HOST, 0),
+        *,
+        src_system: int = 1,
+        src_component: int = 1,
+        signing_key: bytes | None = None,
+        accept_unsigned: Callable[[int], bool] | None = None,
+        push_to: Collection[Address] = (),
+        decode_ids: Collection[int] | None = None,
+    ):
+        self.counters = EndpointCounters()
+        self.peers: dict[tuple[int, int], Address] = {}
+        self.push_to = tuple(push_to)
+        self.decode_ids = None if decode_ids is None else frozenset(decode_ids)
+        self.mav = mavlink.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
+        if signing_key is not None:
+            self._setup_signing(signing_key, accept_unsigned)
+        self._sock = _bound_socket(bind)
+        self.address: Address = self._sock.getsockname()[:2]
+        self._poller = select.poll()
+        self._poller.register(self._sock.fileno(), select.POLLIN)
+
+    def _setup_signing(self, key: bytes, accept_unsigned: Callable[[int], bool] | None) -> None:
+        if len(key) != 32:
+            raise ValueError("a MAVLink 2 signing key has 32 bytes")
+        signing = self.mav.signing
+        signing.secret_key = bytes(key)
+        signing.sign_outgoing = True
+        signing.link_id = 0
+        signing.timestamp = int((time.time() - _SIGNING_EPOCH_S) * 100_000)
+        if accept_unsigned is None:
+            signing.allow_unsigned_callback = lambda mav, msgid: True
+        else:
+            signing.allow_unsigned_callback = lambda mav, msgid: bool(accept_unsigned(msgid))
+
+    # --- life cycle ---------------------------------------------------------------------
+
+    def fileno(self) -> int:
+        return self._sock.fileno()
+
+    def close(self) -> None:
+        self._sock.close()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- sending ------------------------------------------------------------------------
+
+    def pack(self, msg) -> bytes:
+        """The wire bytes of ``msg`` with this endpoint's identity and next sequence number."""
+        data = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) & 0xFF
+        return data
+
+    def pack_fast(self, layout: MessageLayout, *values) -> bytes:
+        """:meth:`pack` through a precompiled :class:`MessageLayout` (unsigned links only)."""
+        mav = self.mav
+        data = layout.pack(mav.seq, mav.srcSystem, mav.srcComponent, *values)
+        mav.seq = (mav.seq + 1) & 0xFF
+        return data
+
+    def send_bytes(self, data: bytes, address: Address) -> bool:
+        """Send one datagram; False (counted) if the OS refused it (no peer is not an error)."""
+        try:
+            self._sock.sendto(data, address)
+        except OSError:
+            self.counters.send_errors += 1
+            return False
+        self.counters.datagrams_out += 1
+        return True
+
+    def send(self, msg, address: Address) -> bytes:
+        """Pack and send ``msg`` to ``address``; returns the bytes sent (for logs)."""
+        data = self.pack(msg)
+        self.send_bytes(data, address)
+        return data
+
+    def broadcast_addresses(self) -> list[Address]:
+        """Every known peer's address once, then the push addresses."""
+        seen: list[Address] = []
+        for address in (*self.peers.values(), *self.push_to):
+            if address not in seen:
+                seen.append(address)
+        return seen
+
+    def broadcast(self, msg) -> bytes:
+        """Pack ``msg`` once and send it to every peer and push address."""
+        data = self.pack(msg)
+        for address in self.broadcast_addresses():
+            self.send_bytes(data, address)
+        return data
+
+    # --- receiving ----------------------------------------------------------------------
+
+    def wait(self, timeout_s: float) -> bool:
+        """True once a datagram is waiting; False after ``timeout_s`` (>= 0) without one."""
+        return bool(self._poller.poll(max(0.0, timeout_s) * 1000.0))
+
+    def receive_nowait(self) -> tuple[list[Packet], Address] | None:
+        """The packets of the next waiting datagram and its source, or None if none waits."""
+        try:
+            data, address = self._sock.recvfrom(_MAX_DATAGRAM)
+        except (BlockingIOError, InterruptedError):
+            return None
+        except ConnectionRefusedError:
+            return [], ("", 0)  # an ICMP error for an earlier send: nothing to read
+        return self.parse(data, address[:2]), address[:2]
+
+    def receive(self, timeout_s: float) -> tuple[list[Packet], Address] | None:
+        """Wait up to ``timeout_s`` for a datagram; its packets and source, or None."""
+        got = self.receive_nowait()
+        if got is None and self.wait(timeout_s):
+            got = self.receive_nowait()
+        return got
+
+    def parse(self, data: bytes, address: Address) -> list[Packet]:
+        """The valid packets of one datagram (counted; peers remembered).
+
+        A frame that fails its CRC may be garbage that happens to hold a magic byte, so the
+        search goes on from the byte after its start: a real packet behind it is still found.
+        Each stretch of bytes that yields nothing counts as one bad packet.
+        """
+        counters = self.counters
+        counters.datagrams_in += 1
+        packets: list[Packet] = []
+        i, n = 0, len(data)
+        in_garbage = False
+        while i < n:
+            size = frame_size(data, i)
+            if size and i + size <= n:
+                packet = self._packet(data[i:i + size])
+                if packet is not None:
+                    packets.append(packet)
+                    self.peers[(packet.sysid, packet.compid)] = address
+                    i += size
+                    in_garbage = False
+                    continue
+            if not in_garbage:
+                counters.bad_packets += 1
+                in_garbage = True
+            i += 1
+        counters.packets_in += len(packets)
+        return packets
+
+    def _packet(self, raw: bytes) -> Packet | None:
+        """The packet, or None if it fails its CRC or signature or has an id the dialect does
+        not know (its CRC cannot be checked, so it may as well be garbage: the search goes on
+        inside it)."""
+        msgid, sysid, compid, trailer = _header(raw)
+        if msgid not in _CRC_EXTRA:
+            self.counters.unknown_packets += 1
+            return None
+        wanted = self.decode_ids is None or msgid in self.decode_ids
+        signed_link = self.mav.signing.secret_key is not None
+        if not wanted and not signed_link:
+            if not _crc_ok(raw, msgid, trailer):
+                return None
+            return Packet(msgid, sysid, compid, raw, None)
+        try:
+            msg = self.mav.decode(bytearray(raw))
+        except Exception:  # noqa: BLE001 - pymavlink raises MAVError and, on odd payloads, more
+            return None
+        return Packet(msgid, sysid, compid, raw, msg if wanted else None)
+
+
+def _bound_socket(bind: Address) -> socket.socket:
+    host, port = bind
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        # No SO_REUSEADDR: on UDP it would let two programs share the port silently.
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        sock.bind((host, port))
+    except OSError as exc:
+        sock.close()
+        if exc.errno == errno.EADDRINUSE:
+            raise UserError(f"UDP port {port} on {host} is already in use by another program") from None
+        reason = exc.strerror or str(exc)
+        raise UserError(f"cannot listen on UDP {host}:{port}: {reason}") from None
+    sock.setblocking(False)
+    return sock

@@ -1,0 +1,459 @@
+"""The vehicle's parameters: controller gains and mission settings, served over MAVLink.
+
+Every parameter is a float sent as ``MAV_PARAM_TYPE_REAL32``, including the few that only
+take whole numbers (an action code, an on/off switch). One type sidesteps the two ways
+autopilots pack integers into ``PARAM_VALUE.param_value`` (PX4 bytewise, ArduPilot C
+cast), which ground stations guess from the autopilot type and get wrong for a newcomer.
+
+Names are at most 16 characters (``param_id``). Where PX4 has a parameter that means the
+same thing, hexlink uses PX4's name so that ground stations find it where they look
+(MAVSDK's ``set_takeoff_altitude`` writes ``MIS_TAKEOFF_ALT``, QGroundControl's safety page
+shows ``NAV_DLL_ACT``); the controller gains get hexlink names by loop (``LOC_`` locomotion
+loop, seed 000 eqs. 8-33; ``LEL_`` seed 000's trajectory loop, eqs. 6-7; ``PATH_`` our
+path-following loop). Angles are in degrees, as ground stations show them; the gain
+builders convert to the radians the controllers use.
+
+:class:`Params` is sans-IO like the mission transfer: ``handle(msg)`` answers
+PARAM_REQUEST_LIST, PARAM_REQUEST_READ (by name or index) and PARAM_SET with PARAM_VALUE,
+and what the vehicle must hear of is appended to :attr:`Params.events`.
+
+A PARAM_SET whose value is NaN, infinite, out of range or fractional for a whole-number
+parameter changes nothing; the PARAM_VALUE that answers it carries the value in force,
+which is how the protocol says "refused". Every accepted change increments
+:attr:`Params.version`: whoever runs the controller compares it with the version it built
+from and rebuilds with :meth:`Params.locomotion_gains`, :meth:`Params.lelkov_gains` and
+:meth:`Params.path_gains`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import struct
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from hexlink.control.backstepping import LocomotionGains
+from hexlink.control.path import PathGains
+from hexlink.control.route import DEFAULT_ACCEPTANCE_RADIUS_M
+from hexlink.control.trajectory import LelkovGains
+
+__all__ = [
+    "LINK_LOSS_ACTIONS",
+    "PARAM_SPECS",
+    "ParamEvent",
+    "ParamSpec",
+    "Params",
+    "float32",
+]
+
+LINK_LOSS_ACTIONS = ("continue", "hold", "return", "land")
+"""NAV_DLL_ACT values 0..3, in PX4's numbering (0 disabled, 1 hold, 2 return, 3 land)."""
+
+_PARAM_ID_LEN = 16
+_REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
+
+ParamEvent = tuple[Any, ...]
+"""``("changed", name, value)`` or ``("refused", name, sentence)``."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: its name, where it goes, its range and its meaning.
+
+    Attributes
+    ----------
+    name : str
+        The ``param_id``, at most 16 characters.
+    group : str
+        ``"locomotion"``, ``"lelkov"``, ``"path"`` or ``"mission"``.
+    field : str or None
+        The gains dataclass field it sets (None for mission settings).
+    default : float
+        In the parameter's own unit (``unit``).
+    minimum, maximum : float
+        Inclusive range in the same unit.
+    unit : str
+        As a ground station should show it.
+    description : str
+        One line.
+    integer : bool
+        Only whole numbers are accepted.
+    degrees : bool
+        Shown in degrees (or deg/s), handed to the controller in radians.
+    zero_is_none : bool
+        0 stands for the field's ``None`` (used by ``LOC_RATE_TAU``).
+    """
+
+    name: str
+    group: str
+    field: str | None
+    default: float
+    minimum: float
+    maximum: float
+    unit: str
+    description: str
+    integer: bool = False
+    degrees: bool = False
+    zero_is_none: bool = False
+
+    def problem(self, value: float) -> str | None:
+        """Why ``value`` cannot be set (one sentence), or None when it can."""
+        if not math.isfinite(value):
+            return f"{self.name} cannot be set to {value}: it must be a finite number"
+        if not self.minimum <= value <= self.maximum:
+            return (f"{self.name} cannot be set to {value:g}: its range is "
+                    f"{self.minimum:g} to {self.maximum:g} {self.unit}".rstrip())
+        if self.integer and value != math.floor(value):
+            return f"{self.name} cannot be set to {value:g}: it takes whole numbers only"
+        return None
+
+
+def _gain_default(gains: object, field: str, degrees: bool = False) -> float:
+    value = getattr(gains, field, math.nan)  # NaN: a field the gains no longer have
+    if value is None:
+        return 0.0
+    value = float(value)
+    return math.degrees(value) if degrees else value
+
+
+_LOCO = LocomotionGains()
+_LEL = LelkovGains()
+_PATH = PathGains()
+
+
+def _loco(name, field, lo, hi, unit, text, **kw) -> ParamSpec:
+    return ParamSpec(name, "locomotion", field, _gain_default(_LOCO, field, kw.get("degrees", False)),
+                     lo, hi, unit, text, **kw)
+
+
+def _lel(name, field, lo, hi, unit, text, **kw) -> ParamSpec:
+    return ParamSpec(name, "lelkov", field, _gain_default(_LEL, field), lo, hi, unit, text, **kw)
+
+
+def _path(name, field, lo, hi, unit, text, **kw) -> ParamSpec:
+    return ParamSpec(name, "path", field, _gain_default(_PATH, field, kw.get("degrees", False)),
+                     lo, hi, unit, text, **kw)
+
+
+# Ranges keep each loop well posed (no division by zero, no sign that the derivations of
+# seed 000's errata exclude) and leave a wide margin around the published values; they
+# are not a stability proof.
+PARAM_SPECS: tuple[ParamSpec, ...] = (
+    # Locomotion loop, seed 000 eqs. 8-33 (errata 1-5, 10 applied).
+    _loco("LOC_K2", "k2", 0.01, 50.0, "1/s", "north velocity gain k2 (eq. 16)"),
+    _loco("LOC_N2", "n2", 0.0, 10.0, "", "north acceleration damping n2 (eq. 16, erratum 1)"),
+    _loco("LOC_K4", "k4", 0.01, 50.0, "1/s", "east velocity gain k4"),
+    _loco("LOC_N4", "n4", 0.0, 10.0, "", "east acceleration damping n4 (erratum 1)"),
+    _loco("LOC_K6", "k6", 0.01, 50.0, "1/s", "vertical velocity gain k6 (eq. 33)"),
+    _loco("LOC_K7", "k7", 0.01, 50.0, "1/s", "heading gain k7"),
+    _loco("LOC_K8", "k8", 0.01, 50.0, "1/s", "heading rate gain k8 (erratum 3: positive)"),
+    _loco("LOC_K9", "k9", 0.01, 50.0, "1/s", "pitch gain k9 (eq. 32)"),
+    _loco("LOC_K10", "k10", 0.01, 50.0, "1/s", "pitch rate gain k10 (eq. 32, erratum 3)"),
+    _loco("LOC_K11", "k11", 0.01, 50.0, "1/s", "roll gain k11"),
+    _loco("LOC_K12", "k12", 0.01, 50.0, "1/s", "roll rate gain k12 (erratum 3)"),
+    _loco("LOC_TILT_MAX", "max_tilt_rad", 5.0, 80.0, "deg", "tilt limit (erratum 10)",
+          degrees=True),
+    _loco("LOC_RATE_TAU", "desired_rate_tau_s", 0.0, 10.0, "s",
+          "filter of eq. 21's desired-angle rate; 0 drops the term", zero_is_none=True),
+    # Seed 000 trajectory loop (lelkov), eqs. 6-7 (errata 11-14 applied).
+    _lel("LEL_KPX", "kpx", 0.0, 20.0, "1/s", "north position gain (eq. 6)"),
+    _lel("LEL_KPY", "kpy", 0.0, 20.0, "1/s", "east position gain (eq. 6)"),
+    _lel("LEL_KPZ", "kpz", 0.0, 20.0, "1/s", "down position gain (eq. 6)"),
+    _lel("LEL_KPH", "kph", 0.0, 20.0, "1/s", "heading gain (eq. 6)"),
+    _lel("LEL_KDX", "kdx", 0.0, 10.0, "", "north velocity damping (eq. 6, erratum 12)"),
+    _lel("LEL_KDY", "kdy", 0.0, 10.0, "", "east velocity damping (eq. 6, erratum 12)"),
+    _lel("LEL_KDZ", "kdz", 0.0, 10.0, "", "down velocity damping (eq. 6, erratum 12)"),
+    _lel("LEL_KDH", "kdh", 0.0, 10.0, "", "heading rate damping (eq. 6, erratum 12)"),
+    _lel("LEL_VMAX", "max_speed_mps", 0.1, 15.0, "m/s", "speed limit v_max (eq. 7, erratum 13)"),
+    _lel("LEL_FLOOR", "limit_floor_fraction", 0.0, 1.0, "",
+         "floor of each eq. 7 limit as a fraction of v_max (erratum 14)"),
+    # Path-following loop (hexlink.control.path).
+    _path("PATH_CRUISE", "cruise_speed_mps", 0.1, 15.0, "m/s",
+          "mission cruise speed where no DO_CHANGE_SPEED says otherwise"),
+    _path("PATH_ACC", "max_accel_mps2", 0.1, 10.0, "m/s^2", "horizontal acceleration limit"),
+    _path("PATH_JERK", "max_jerk_mps3", 0.1, 50.0, "m/s^3", "horizontal jerk limit"),
+    _path("PATH_ACC_Z", "max_vertical_accel_mps2", 0.1, 10.0, "m/s^2",
+          "vertical acceleration limit"),
+    _path("PATH_JERK_Z", "max_vertical_jerk_mps3", 0.1, 50.0, "m/s^3", "vertical jerk limit"),
+    _path("PATH_BRAKE", "brake_accel_fraction", 0.05, 1.0, "",
+          "share of the acceleration limit used for braking"),
+    _path("PATH_CORNER_DV", "corner_velocity_jump_mps", 0.0, 5.0, "m/s",
+          "largest velocity change allowed at a corner"),
+    _path("PATH_PULL", "reference_pull_per_s", 0.0, 20.0, "1/s",
+          "pull of the reference back onto the leg"),
+    _path("PATH_KP", "position_kp", 0.0, 20.0, "1/s", "horizontal position gain"),
+    _path("PATH_KD", "velocity_kd", 0.0, 20.0, "", "velocity error gain"),
+    _path("PATH_KI", "position_ki", 0.0, 20.0, "1/s^2", "horizontal integral gain"),
+    _path("PATH_KP_Z", "vertical_kp", 0.0, 20.0, "1/s", "vertical position gain"),
+    _path("PATH_KI_Z", "vertical_ki", 0.0, 50.0, "1/s^2", "vertical integral gain"),
+    _path("PATH_I_MAX", "max_integral_mps", 0.0, 5.0, "m/s", "integral term bound"),
+    _path("PATH_CORR_MAX", "max_correction_mps", 0.0, 10.0, "m/s", "correction bound"),
+    _path("PATH_LAG_MAX", "max_lag_m", 0.05, 20.0, "m",
+          "lag after which the reference waits for the vehicle"),
+    _path("PATH_YAWR_MAX", "max_yaw_rate_radps", 1.0, 360.0, "deg/s", "heading rate limit",
+          degrees=True),
+    _path("PATH_FF", "feedforward", 0.0, 2.0, "",
+          "scale of the velocity-response feed-forward; 0 disables it"),
+    _path("PATH_APPR_TAU", "approach_tau_s", 0.01, 5.0, "s",
+          "time constant of the last approach to a target speed"),
+    _path("PATH_SMOOTH_TAU", "smoothing_tau_s", 0.01, 2.0, "s", "reference smoothing filter"),
+    # Mission settings (PX4's names).
+    ParamSpec("NAV_ACC_RAD", "mission", None, DEFAULT_ACCEPTANCE_RADIUS_M, 0.05, 50.0, "m",
+              "acceptance radius of waypoints that give none"),
+    ParamSpec("MIS_TAKEOFF_ALT", "mission", None, 5.0, 0.5, 500.0, "m",
+              "takeoff altitude above home when a takeoff gives none"),
+    ParamSpec("RTL_RETURN_ALT", "mission", None, 5.0, 0.0, 500.0, "m",
+              "lowest altitude above home for the flight home (return mode)"),
+    ParamSpec("MPC_LAND_SPEED", "mission", None, 1.0, 0.1, 5.0, "m/s",
+              "speed of the final descent when landing"),
+    ParamSpec("NAV_DLL_ACT", "mission", None, 0.0, 0.0, 3.0, "",
+              "GCS link loss action: 0 continue, 1 hold, 2 return, 3 land", integer=True),
+    ParamSpec("COM_DL_LOSS_T", "mission", None, 10.0, 1.0, 300.0, "s",
+              "GCS heartbeat silence that counts as link loss"),
+    ParamSpec("COM_DISARM_LAND", "mission", None, 2.0, 0.0, 60.0, "s",
+              "time on the ground after a landing before the motors are disarmed"),
+)
+
+# A gain that its dataclass no longer has is left out (tests/test_params.py checks that the
+# table and the dataclasses agree both ways, so drift is caught there, not in flight).
+_GAIN_CLASSES = {"locomotion": LocomotionGains, "lelkov": LelkovGains, "path": PathGains}
+PARAM_SPECS = tuple(
+    spec for spec in PARAM_SPECS
+    if spec.field is None
+    or spec.field in {f.name for f in dataclasses.fields(_GAIN_CLASSES[spec.group])}
+)
+_SPEC_BY_NAME = {spec.name: spec for spec in PARAM_SPECS}
+assert len(_SPEC_BY_NAME) == len(PARAM_SPECS), "duplicate parameter names"
+assert all(len(spec.name) <= _PARAM_ID_LEN for spec in PARAM_SPECS), "param_id too long"
+
+
+def float32(value: float) -> float:
+    """``value`` rounded to the nearest float32, as PARAM_VALUE carries it."""
+    try:
+        return struct.unpack("<f", struct.pack("<f", value))[0]
+    except OverflowError:  # beyond float32: out of every range anyway
+        return math.copysign(math.inf, value)
+
+
+def _param_name(raw: Any) -> str:
+    # pymavlink hands char[16] over as str (bytes for hand-built messages); a 16-character
+    # name has no terminating NUL.
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", errors="replace")
+    return str(raw).split("\x00", 1)[0]
+
+
+class Params:
+    """The parameter store and its MAVLink protocol, sans-IO.
+
+    Parameters
+    ----------
+    overrides : mapping of str to float, optional
+        Starting values by name (a bad name or value raises ``ValueError``).
+    system_id, component_id : int
+        Ours: requests addressed to another system or component are ignored.
+
+    Attributes
+    ----------
+    version : int
+        Incremented by every accepted change (starts at 0).
+    events : list of ParamEvent
+        ``("changed", name, value)`` and ``("refused", name, sentence)``, oldest first;
+        drain with :meth:`pop_events`.
+    """
+
+    def __init__(
+        self,
+        overrides: Mapping[str, float] | None = None,
+        system_id: int = 1,
+        component_id: int = 1,
+    ) -> None:
+        self.system_id = system_id
+        self.component_id = component_id
+        self.version = 0
+        self.events: list[ParamEvent] = []
+        self._values = {spec.name: spec.default for spec in PARAM_SPECS}
+        for name, value in (overrides or {}).items():
+            reason = self.set(name, value)
+            if reason is not None:
+                raise ValueError(reason)
+        self.version = 0
+        self.events.clear()
+        self._handlers = {
+            "PARAM_REQUEST_LIST": self._on_request_list,
+            "PARAM_REQUEST_READ": self._on_request_read,
+            "PARAM_SET": self._on_set,
+        }
+
+    # -- values --------------------------------------------------------------------------
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every parameter name, in index order."""
+        return tuple(spec.name for spec in PARAM_SPECS)
+
+    def spec(self, name: str) -> ParamSpec:
+        """The :class:`ParamSpec` of ``name`` (``KeyError`` if there is none)."""
+        return _SPEC_BY_NAME[name]
+
+    def get(self, name: str) -> float:
+        """The value in force, in the parameter's unit."""
+        return self._values[name]
+
+    def set(self, name: str, value: float) -> str | None:
+        """Set one parameter; None on success, else why not (one sentence).
+
+        Setting the value already in force succeeds without changing :attr:`version`.
+        """
+        spec = _SPEC_BY_NAME.get(name)
+        if spec is None:
+            reason = f"there is no parameter {name!r}"
+            self.events.append(("refused", name, reason))
+            return reason
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            value = math.nan
+        reason = spec.problem(value)
+        if reason is not None:
+            self.events.append(("refused", name, reason))
+            return reason
+        if value != self._values[name]:
+            self._values[name] = value
+            self.version += 1
+            self.events.append(("changed", name, value))
+        return None
+
+    def pop_events(self) -> list[ParamEvent]:
+        """Return the events so far, oldest first, and forget them."""
+        events, self.events = self.events, []
+        return events
+
+    # -- what the controllers and the vehicle read ---------------------------------------
+
+    def _gains(self, cls: type, group: str) -> Any:
+        values = {}
+        for spec in PARAM_SPECS:
+            if spec.group != group:
+                continue
+            value = self._values[spec.name]
+            if spec.zero_is_none and value == 0.0:
+                values[spec.field] = None
+            elif spec.degrees:
+                values[spec.field] = math.radians(value)
+            elif spec.integer:
+                values[spec.field] = type(getattr(cls(), spec.field))(value)
+            else:
+                values[spec.field] = value
+        return dataclasses.replace(cls(), **values)
+
+    def locomotion_gains(self) -> LocomotionGains:
+        """The locomotion loop's gains in force (seed 000, eqs. 8-33)."""
+        return self._gains(LocomotionGains, "locomotion")
+
+    def lelkov_gains(self) -> LelkovGains:
+        """The seed 000 trajectory loop's gains in force (eqs. 6-7)."""
+        return self._gains(LelkovGains, "lelkov")
+
+    def path_gains(self) -> PathGains:
+        """The path-following loop's gains in force."""
+        return self._gains(PathGains, "path")
+
+    @property
+    def acceptance_radius_m(self) -> float:
+        """NAV_ACC_RAD: radius (m) for waypoints that give none."""
+        return self._values["NAV_ACC_RAD"]
+
+    @property
+    def takeoff_altitude_m(self) -> float:
+        """MIS_TAKEOFF_ALT: metres above home."""
+        return self._values["MIS_TAKEOFF_ALT"]
+
+    @property
+    def return_altitude_m(self) -> float:
+        """RTL_RETURN_ALT: lowest altitude (m above home) of the flight home."""
+        return self._values["RTL_RETURN_ALT"]
+
+    @property
+    def land_speed_mps(self) -> float:
+        """MPC_LAND_SPEED: speed (m/s) of a landing's final descent."""
+        return self._values["MPC_LAND_SPEED"]
+
+    @property
+    def link_loss_action(self) -> str:
+        """NAV_DLL_ACT as a word: one of :data:`LINK_LOSS_ACTIONS`."""
+        return LINK_LOSS_ACTIONS[int(self._values["NAV_DLL_ACT"])]
+
+    @property
+    def link_loss_timeout_s(self) -> float:
+        """COM_DL_LOSS_T: seconds without a GCS HEARTBEAT that count as link loss."""
+        return self._values["COM_DL_LOSS_T"]
+
+    @property
+    def disarm_after_landing_s(self) -> float:
+        """COM_DISARM_LAND: seconds on the ground after a landing before disarming."""
+        return self._values["COM_DISARM_LAND"]
+
+    def set_link_loss_action(self, action: str) -> None:
+        """Set NAV_DLL_ACT by word (``ValueError`` for an unknown one)."""
+        if action not in LINK_LOSS_ACTIONS:
+            raise ValueError(
+                f"unknown link loss action {action!r}; choose {', '.join(LINK_LOSS_ACTIONS)}")
+        self.set("NAV_DLL_ACT", float(LINK_LOSS_ACTIONS.index(action)))
+
+    # -- protocol ------------------------------------------------------------------------
+
+    def value_message(self, name: str) -> mavlink2.MAVLink_message:
+        """PARAM_VALUE of ``name`` as it stands."""
+        index = self.names.index(name)
+        return mavlink2.MAVLink_param_value_message(
+            name.encode("ascii"), float32(self._values[name]), _REAL32, len(PARAM_SPECS), index
+        )
+
+    def handle(self, msg: mavlink2.MAVLink_message) -> list[mavlink2.MAVLink_message]:
+        """Answer a PARAM_* message addressed to us; returns the PARAM_VALUE replies.
+
+        Unknown names and indices get no reply, as the parameter protocol says (the
+        reason is an event for the vehicle's STATUSTEXT).
+        """
+        handler = self._handlers.get(msg.get_type())
+        if handler is None or not self._addressed_to_us(msg):
+            return []
+        return handler(msg)
+
+    def _addressed_to_us(self, msg: mavlink2.MAVLink_message) -> bool:
+        system = getattr(msg, "target_system", 0)
+        component = getattr(msg, "target_component", 0)
+        return system in (0, self.system_id) and component in (0, self.component_id)
+
+    def _on_request_list(self, msg: Any) -> list:
+        # All at once: the link sends them back to back, and a ground station that misses
+        # one reads it again by index.
+        return [self.value_message(name) for name in self.names]
+
+    def _on_request_read(self, msg: Any) -> list:
+        index = msg.param_index
+        if index >= 0:
+            if index >= len(PARAM_SPECS):
+                self.events.append(("refused", f"#{index}", f"there is no parameter {index}"))
+                return []
+            return [self.value_message(PARAM_SPECS[index].name)]
+        name = _param_name(msg.param_id)
+        if name not in _SPEC_BY_NAME:
+            self.events.append(("refused", name, f"there is no parameter {name!r}"))
+            return []
+        return [self.value_message(name)]
+
+    def _on_set(self, msg: Any) -> list:
+        name = _param_name(msg.param_id)
+        if name not in _SPEC_BY_NAME:
+            self.events.append(("refused", name, f"there is no parameter {name!r}"))
+            return []
+        # The value arrives as float32 and is stored as such, so reading it back returns
+        # exactly what was sent.
+        self.set(name, float(msg.param_value))
+        return [self.value_message(name)]

@@ -1,0 +1,617 @@
+"""``hexlink sitl``: the plant and the companion as two processes, like PX4 SITL.
+
+The plant runs as a child process (``python -m sim.cli plant --port 0 ...``; its first
+stdout line gives the port it took); the companion runs in this process, so that the
+launcher can read every control step. Two OS processes and real UDP sockets either way.
+
+* With a MISSION: load it, arm, start it at the first plant state (t = 0, as the
+  in-process runner starts), print progress, then the summary ``hexsim run`` prints (with
+  ``--json`` the same last-line object, ``realtime_factor`` being the pair's), and stop
+  both. A run ends as ``sim/closed_loop.py`` ends one: completed, stuck, diverged or
+  timeout, by the same rules and limits (:class:`sim.closed_loop.RunConfig`).
+* Without: the pair starts landed at home and serves ground stations on ``--gcs-port``
+  until Ctrl-C or SIGTERM.
+* Lockstep keeps both processes on one CPU (:func:`_one_cpu`): they take turns, and a
+  cross-CPU wake-up costs more than the step.
+
+Either way Ctrl-C, SIGTERM or an error stops the plant too (SIGTERM, then SIGKILL after
+3 s); the plant runs with ``--exit-with-parent``, so it also ends if this process dies
+without cleaning up (SIGKILL).
+
+This is the one ``hexlink`` module that reaches into ``sim`` (lazily, at run time): it
+launches the world, and it reuses ``sim.closed_loop``'s offset and result code so that SITL
+and in-process figures are computed by the same lines.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import select
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from hexlink.airframe import Airframe, OmniHexParams
+from hexlink.cli_support import UserError
+from hexlink.companion import (
+    Companion,
+    StepRecord,
+    check_controller,
+    default_controller,
+    freeze_startup_objects,
+    load_airframe_or_fail,
+    make_vehicle,
+    open_gcs_link,
+    open_plant_link,
+)
+from hexlink.flight_plan import PlanKind, VehicleProtocol
+from hexlink.link import GCS_PORT
+from hexlink.mission.items import Mission, MissionError, Waypoint, mission_to_waypoints
+from hexlink.state import VehicleState
+from hexlink.tlog import TlogWriter
+
+if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)
+    from typing_extensions import Self
+
+__all__ = ["PlantProcess", "SitlOptions", "add_arguments", "fly_sitl", "run", "serve_sitl"]
+
+_PLANT_START_S = 20.0  # a cold interpreter on a loaded CI machine
+_PLANT_GONE_S = 10.0  # mission mode: a live plant silent this long ends the run
+_START_WITHIN_S = 5.0  # sim time the vehicle has to accept the mission
+
+
+class SitlError(UserError):
+    """The pair could not run (the plant did not start or died); one sentence."""
+
+
+@dataclass(frozen=True)
+class SitlOptions:
+    """How the pair runs."""
+
+    lockstep: bool = True
+    speed: float = 1.0
+    drop: float = 0.0
+    seed: int | None = None
+    gcs_port: int = GCS_PORT
+    log_path: str | None = None
+    home: tuple[float, float, float] | None = None  # geodetic home for the plant's GPS form
+    plant_port: int = 0  # 0: any free port (the plant says which)
+    extra_plant_args: tuple[str, ...] = ()
+
+
+# --- the plant process ----------------------------------------------------------------------
+
+
+class PlantProcess:
+    """``hexsim plant`` as a child process; a context manager that always stops it."""
+
+    def __init__(self, airframe_name: str, options: SitlOptions):
+        self.args = [sys.executable, "-m", "sim.cli", "plant", "--port", str(options.plant_port),
+                     "--airframe", airframe_name, "--exit-with-parent"]
+        self.args += ["--lockstep"] if options.lockstep else [f"--speed={options.speed!r}"]
+        if options.drop:
+            self.args.append(f"--drop={options.drop!r}")
+        if options.seed is not None:
+            self.args += ["--seed", str(options.seed)]
+        if options.home is not None:
+            # One token: a negative latitude would read as an option.
+            self.args.append("--home=" + ",".join(repr(float(v)) for v in options.home))
+        self.args += list(options.extra_plant_args)
+        self.process: subprocess.Popen | None = None
+        self.address: tuple[str, int] | None = None
+
+    def start(self) -> tuple[str, int]:
+        """Start the plant and return the address it listens on."""
+        self.process = subprocess.Popen(self.args, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL)
+        line = self._first_line(_PLANT_START_S)
+        host, _, port = line.rsplit(" ", 1)[-1].rpartition(":")
+        try:
+            self.address = (host, int(port))
+        except ValueError:
+            self.stop()
+            raise SitlError(f"the plant said {line!r} instead of where it listens") from None
+        return self.address
+
+    def _first_line(self, timeout_s: float) -> str:
+        assert self.process is not None and self.process.stdout is not None
+        deadline = time.monotonic() + timeout_s
+        fd = self.process.stdout.fileno()
+        data = b""
+        while b"\n" not in data:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                self.stop()
+                raise SitlError(f"the plant did not start within {timeout_s:.0f} s")
+            ready, _, _ = select.select([fd], [], [], remaining)
+            if ready:
+                chunk = os.read(fd, 4096)
+                if not chunk:
+                    status = self.process.wait(timeout=5.0)
+                    raise SitlError(f"the plant process exited at start (exit status {status})")
+                data += chunk
+        return data.split(b"\n", 1)[0].decode(errors="replace").strip()
+
+    def exit_status(self) -> int | None:
+        return None if self.process is None else self.process.poll()
+
+    def stop(self) -> int | None:
+        """SIGTERM, then SIGKILL after 3 s; returns the exit status."""
+        process = self.process
+        if process is None:
+            return None
+        if process.poll() is None:
+            process.terminate()
+            try:
+                process.wait(timeout=3.0)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait(timeout=3.0)
+        if process.stdout is not None:
+            process.stdout.close()
+        return process.returncode
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+# --- flying a mission -----------------------------------------------------------------------
+
+
+@dataclass
+class _Flight:
+    """What the launcher gathers from the companion's steps (closed_loop's loop state)."""
+
+    total: int
+    config: object  # sim.closed_loop.RunConfig
+    omni: bool
+    progress: Callable[[float, int, int], None] | None
+    trace: object = None  # sim.closed_loop.Trace
+    route: object = None
+    started: bool = False
+    refusal: str | None = None
+    finished: bool = False
+    status: str = "timeout"
+    reason: str = ""
+    max_time_s: float = math.inf
+    stuck_after_s: float = math.inf
+    thrust_lo: float = math.inf
+    thrust_hi: float = -math.inf
+    last_index: int = -1
+    last_index_change_t: float = 0.0
+    last_progress_t: float = 0.0
+    first_motion_t: float | None = None
+    done_t: float | None = None
+    start_state: VehicleState | None = None
+    t: float = 0.0
+    wall0: float | None = None
+    wall_s: float = 0.0
+
+
+def _route_length(route) -> float:
+    return sum(route.leg(i)[2] for i in range(1, len(route.vertices)))
+
+
+class _MissionRun:
+    """The companion's ``on_state``/``on_step`` hooks that fly one mission and judge it with
+    ``sim.closed_loop``'s rules (completed, stuck, diverged, timeout)."""
+
+    def __init__(self, vehicle: VehicleProtocol, mission: Mission, flight: _Flight):
+        self.vehicle = vehicle
+        self.mission = mission
+        self.flight = flight
+        try:
+            vehicle.load_mission(mission)
+        except MissionError as exc:
+            raise UserError(str(exc)) from None
+
+    def on_state(self, state: VehicleState, now_s: float) -> None:
+        f = self.flight
+        if f.wall0 is None:
+            f.wall0 = time.perf_counter()
+        f.t = state.time_s
+        if not f.started:
+            # The vehicle arms only with a valid state: let it see this one first, so that the
+            # mission starts at this very state (t = 0, as in-process) and not a period later.
+            self.vehicle.observe(state, [0.0] * 6, None, now_s)
+            f.refusal = self.vehicle.arm(now_s) or self.vehicle.start_mission(now_s)
+            f.started = f.refusal is None
+            if not f.started and state.time_s > _START_WITHIN_S:
+                self._finish("refused", f.refusal)
+            return
+        why = self._diverged(state)
+        if why is not None:
+            self._finish("diverged", why)
+        elif state.time_s >= f.max_time_s:
+            self._finish("timeout", f"the mission did not end within {f.max_time_s:.0f} s of sim time")
+
+    def _diverged(self, s: VehicleState) -> str | None:
+        f = self.flight
+        cfg = f.config
+        values = (*s.position_ned_m, *s.velocity_ned_mps, *s.quaternion, *s.body_rates_radps)
+        if f.omni:
+            if not all(map(math.isfinite, values)):
+                return f"the state stopped being finite at t = {s.time_s:.2f} s"
+            if sum(v * v for v in s.velocity_ned_mps) > cfg.max_speed_mps ** 2:
+                return f"the speed passed {cfg.max_speed_mps:g} m/s at t = {s.time_s:.2f} s"
+            if sum(v * v for v in s.body_rates_radps) > cfg.max_body_rate_radps ** 2:
+                return f"the body rate passed {cfg.max_body_rate_radps:g} rad/s at t = {s.time_s:.2f} s"
+            return None
+        _, qx, qy, _ = s.quaternion
+        cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)  # = cos(pitch) cos(roll)
+        if not all(map(math.isfinite, values)) or cos_tilt < math.cos(cfg.max_tilt_rad):
+            return f"tilt passed {math.degrees(cfg.max_tilt_rad):.0f} deg at t = {s.time_s:.2f} s"
+        return None
+
+    def _moved(self, s: VehicleState) -> bool:
+        if not self.flight.omni:
+            v = s.velocity_ned_mps
+            return abs(v[0]) + abs(v[1]) + abs(v[2]) > 1e-3
+        a = self.flight.start_state
+        p, q = s.position_ned_m, s.quaternion
+        return sum(abs(p[k] - a.position_ned_m[k]) for k in range(3)) + \
+            sum(abs(q[k] - a.quaternion[k]) for k in range(4)) > 1e-3
+
+    def on_step(self, record: StepRecord) -> None:
+        f = self.flight
+        if f.finished or record.info is None or record.plan.kind != PlanKind.MISSION:
+            return
+        t, info = record.state.time_s, record.info
+        if f.route is None:
+            self._begin(record)
+        lo, hi = min(record.thrusts_n), max(record.thrusts_n)
+        f.thrust_lo, f.thrust_hi = min(f.thrust_lo, lo), max(f.thrust_hi, hi)
+        self._record(record)
+        if f.first_motion_t is None and self._moved(record.state):
+            f.first_motion_t = t
+        if info.done:
+            f.done_t = t
+            self._finish("completed", "every waypoint was reached")
+            return
+        if info.target_index != f.last_index:
+            f.last_index, f.last_index_change_t = info.target_index, t
+        elif t - f.last_index_change_t > f.stuck_after_s:
+            self._finish("stuck", f"no progress towards waypoint {info.target_index} for {f.stuck_after_s:.0f} s")
+            return
+        if f.progress is not None and t - f.last_progress_t >= 1.0:
+            f.last_progress_t = t
+            f.progress(t, max(0, info.target_index - 1), f.total)
+
+    def _begin(self, record: StepRecord) -> None:
+        from sim.closed_loop import Trace
+
+        f = self.flight
+        f.route = record.controller.route
+        f.trace = Trace()
+        f.start_state = record.state
+        f.last_index_change_t = record.state.time_s
+        route, cfg = f.route, f.config
+        if f.omni:
+            f.max_time_s = cfg.max_time_s or 60.0 + 4.0 * _route_length(route) + sum(route.hold_s)
+            f.stuck_after_s = cfg.stuck_after_s + max(route.hold_s)
+        else:
+            f.max_time_s = cfg.max_time_s or 60.0 + 4.0 * _route_length(route) / 1.0
+            f.stuck_after_s = cfg.stuck_after_s
+        f.max_time_s += record.state.time_s  # the mission may start after t = 0
+
+    def _record(self, record: StepRecord) -> None:
+        """The trace fields ``sim.closed_loop`` records (planar: Euler angles; omni: more)."""
+        from hexlink.geometry import quat_to_euler
+
+        trace, s, info = self.flight.trace, record.state, record.info
+        trace.time_s.append(s.time_s)
+        trace.position_ned_m.append(s.position_ned_m)
+        trace.euler_rad.append(quat_to_euler(s.quaternion))
+        trace.thrusts_n.append(record.thrusts_n)
+        trace.target_index.append(info.target_index)
+        if self.flight.omni:
+            trace.quaternion.append(s.quaternion)
+            trace.goal_position_ned_m.append(info.goal_position_ned_m)
+            trace.goal_quaternion.append(info.goal_quaternion)
+            trace.force_body_n.append(info.force_body_n)
+            trace.torque_body_nm.append(info.torque_body_nm)
+            trace.allocation_scale.append(info.allocation_scale)
+
+    def _finish(self, status: str, reason: str) -> None:
+        f = self.flight
+        if f.finished:
+            return
+        f.finished, f.status, f.reason = True, status, reason
+        f.wall_s = time.perf_counter() - (f.wall0 or time.perf_counter())
+
+
+def _result(flight: _Flight):
+    """A :class:`sim.closed_loop.RunResult` of the SITL flight, built as closed_loop builds one."""
+    from sim import closed_loop as cl
+
+    status = cl.RunStatus(flight.status)
+    trace, route = flight.trace, flight.route
+    if trace is None:
+        trace, route = cl.Trace(), cl.build_route((0.0, 0.0, 0.0), ())
+    completed = status is cl.RunStatus.COMPLETED
+    reached = flight.total if completed else max(0, flight.last_index - 1)
+    start_t = flight.first_motion_t if flight.first_motion_t is not None else 0.0
+    end_t = flight.done_t if flight.done_t is not None else flight.t
+    offset = cl._offset_summary(trace, route, start_t, end_t, flight.config.sample_rate_hz)
+    extra: dict = {}
+    if flight.omni:
+        extra = {
+            "airframe": "omni-hex",
+            "segments": tuple(cl.trace_segments(trace)) if trace.time_s else (),
+            "negative_thrust_fraction": cl.negative_thrust_fraction(trace.thrusts_n),
+        }
+    lo = flight.thrust_lo if math.isfinite(flight.thrust_lo) else 0.0
+    hi = flight.thrust_hi if math.isfinite(flight.thrust_hi) else 0.0
+    return cl.RunResult(status, flight.reason, end_t - start_t, reached, flight.total, offset, lo, hi,
+                        flight.wall_s, flight.t, route, trace, **extra)
+
+
+@dataclass
+class SitlRun:
+    """A finished SITL flight: the :class:`sim.closed_loop.RunResult` and the link figures."""
+
+    result: object
+    plant_status: int | None
+    link: dict
+
+
+def fly_sitl(
+    mission: Mission,
+    airframe: Airframe,
+    airframe_name: str,
+    controller: str | None = None,
+    options: SitlOptions = SitlOptions(),
+    *,
+    progress: Callable[[float, int, int], None] | None = None,
+    config=None,
+    should_stop: Callable[[], bool] = lambda: False,
+    vehicle: VehicleProtocol | None = None,
+) -> SitlRun:
+    """Fly ``mission`` with the plant in a child process and the companion here.
+
+    ``config`` is a :class:`sim.closed_loop.RunConfig` (its defaults if None): the same
+    limits and sample rate as the in-process runner. Raises :class:`SitlError` if the plant
+    cannot start or dies, :class:`UserError` for a port in use.
+    """
+    from sim.closed_loop import RunConfig
+
+    omni = isinstance(airframe, OmniHexParams)
+    controller = controller or default_controller(airframe)
+    check_controller(airframe, controller)
+    waypoints = _waypoints(mission, omni)
+    vehicle = vehicle or make_vehicle(airframe, mission.home)
+    flight = _Flight(total=len(waypoints), config=config or RunConfig(), omni=omni, progress=progress)
+    hooks = _MissionRun(vehicle, mission, flight)
+    if options.home is None:
+        options = _with_home(options, mission.home)
+    with contextlib.ExitStack() as stack:
+        gcs, plant_link, log, plant = _open_pair(stack, airframe_name, options)
+        address = plant.start()
+        companion = Companion(vehicle, airframe, controller, plant_link=plant_link, plant_address=address,
+                              gcs_link=gcs, log=log, on_state=hooks.on_state, on_step=hooks.on_step)
+        _fly(companion, plant, flight, should_stop)
+        status = plant.stop()
+        link = {"plant_link_bad_packets": plant_link.counters.bad_packets,
+                "gcs_link_bad_packets": gcs.counters.bad_packets,
+                "states_received": companion.states_received}
+    return SitlRun(_result(flight), status, link)
+
+
+def _open_pair(stack: contextlib.ExitStack, airframe_name: str, options: SitlOptions):
+    """Both endpoints, then the log, then the (not yet started) plant, all closed by ``stack``.
+
+    The GCS port is bound first: a port in use ends the run before anything else exists.
+    """
+    gcs = stack.enter_context(open_gcs_link(options.gcs_port))
+    plant_link = stack.enter_context(open_plant_link())
+    log = stack.enter_context(TlogWriter(options.log_path)) if options.log_path else None
+    if options.lockstep:
+        stack.enter_context(_one_cpu())
+    plant = stack.enter_context(PlantProcess(airframe_name, options))
+    return gcs, plant_link, log, plant
+
+
+@contextlib.contextmanager
+def _one_cpu():
+    """Lockstep: run this process and the plant (which inherits it) on one CPU.
+
+    The two take turns and never run at once, so a second CPU buys nothing, while waking a
+    process on another (virtual) CPU costs more than a whole control step: measured here,
+    8x real time on two CPUs, 20x on one. The previous affinity comes back afterwards.
+    """
+    getter = getattr(os, "sched_getaffinity", None)
+    if getter is None:  # not Linux
+        yield
+        return
+    before = getter(0)
+    if len(before) < 2:
+        yield
+        return
+    os.sched_setaffinity(0, {max(before)})  # CPU 0 takes most interrupts
+    try:
+        yield
+    finally:
+        os.sched_setaffinity(0, before)
+
+
+def _with_home(options: SitlOptions, home) -> SitlOptions:
+    from dataclasses import replace
+
+    return replace(options, home=tuple(home))
+
+
+def _waypoints(mission: Mission, omni: bool) -> list[Waypoint]:
+    try:
+        waypoints = mission_to_waypoints(mission, attitude_items=omni)
+    except MissionError as exc:
+        raise UserError(str(exc)) from None
+    minimum = 1 if omni else 2
+    if len(waypoints) < minimum:
+        raise UserError(f"the mission has {len(waypoints)} waypoint(s); a run needs "
+                        f"{'at least one' if omni else 'at least two'}")
+    return waypoints
+
+
+def _fly(companion: Companion, plant: PlantProcess, flight: _Flight, should_stop: Callable[[], bool]) -> None:
+    """Run the companion until the flight ends; the plant dying or going silent ends it too."""
+    freeze_startup_objects()
+    first_deadline = time.monotonic() + _PLANT_START_S
+    silent_since: float | None = None
+    while not flight.finished:
+        if should_stop():
+            raise KeyboardInterrupt
+        companion.run_once(0.05)
+        if not companion.plant_silent:
+            silent_since = None
+            continue
+        now = time.monotonic()
+        status = plant.exit_status()
+        if status is not None:
+            raise SitlError(f"the plant process ended unexpectedly (exit status {status})")
+        if companion.states_received == 0:
+            if now > first_deadline:
+                raise SitlError(f"the plant did not send a state within {_PLANT_START_S:.0f} s")
+            continue
+        silent_since = silent_since or now
+        if now - silent_since > _PLANT_GONE_S:
+            raise SitlError(f"the plant stopped sending states for {_PLANT_GONE_S:.0f} s")
+    if flight.status == "refused":
+        raise SitlError(f"the vehicle refused the mission: {flight.refusal}")
+
+
+# --- serving ground stations ----------------------------------------------------------------
+
+
+def serve_sitl(airframe: Airframe, airframe_name: str, controller: str | None, options: SitlOptions,
+               should_stop: Callable[[], bool], vehicle: VehicleProtocol | None = None) -> None:
+    """The pair landed at home, serving ground stations until ``should_stop()``."""
+    controller = controller or default_controller(airframe)
+    check_controller(airframe, controller)
+    vehicle = vehicle or make_vehicle(airframe)
+    with contextlib.ExitStack() as stack:
+        gcs, plant_link, log, plant = _open_pair(stack, airframe_name, options)
+        address = plant.start()
+        companion = Companion(vehicle, airframe, controller, plant_link=plant_link, plant_address=address,
+                              gcs_link=gcs, log=log)
+        freeze_startup_objects()
+        host, port = gcs.address
+        print(f"hexlink sitl: {airframe.kind} with {controller}, plant at {address[0]}:{address[1]}, "
+              f"ground stations on {host}:{port} (Ctrl-C to stop)", file=sys.stderr, flush=True)
+        while not should_stop():
+            companion.run_once(0.05)
+            status = plant.exit_status()
+            if status is not None:
+                raise SitlError(f"the plant process ended unexpectedly (exit status {status})")
+
+
+# --- the command ----------------------------------------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("mission", metavar="MISSION", nargs="?",
+                        help="mission file (.plan or QGC WPL 110) to fly; without one, serve ground stations")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true",
+                      help="the plant waits for each answer: deterministic, as fast as the pair can go")
+    mode.add_argument("--speed", type=float, default=1.0, metavar="F", help="real time times F (default: 1)")
+    parser.add_argument("--airframe", default="planar-hex",
+                        help="planar-hex, omni-hex or a path to an airframe .toml (default: %(default)s)")
+    parser.add_argument("--controller", default=None,
+                        help="lelkov or path (planar-hex; default path), lyapunov or lyapunov-di (omni-hex)")
+    parser.add_argument("--drop", type=float, default=0.0, metavar="P",
+                        help="the plant loses each datagram in and out with probability P")
+    parser.add_argument("--seed", type=int, default=None, metavar="N", help="seed of --drop's draws")
+    parser.add_argument("--log", metavar="FILE.tlog", help="record both links to FILE.tlog")
+    parser.add_argument("--gcs-port", type=int, default=GCS_PORT, metavar="N",
+                        help="UDP port for ground stations on 127.0.0.1 (default: %(default)s)")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object as the last stdout line instead of the summary")
+    parser.add_argument("--max-time", type=float, metavar="S",
+                        help="give up after S seconds of sim time (default: from the route length)")
+
+
+def _options(args: argparse.Namespace) -> SitlOptions:
+    if not (math.isfinite(args.speed) and args.speed > 0.0):
+        raise UserError("--speed must be a positive number")
+    if not 0.0 <= args.drop < 1.0:
+        raise UserError("--drop must be a probability in [0, 1)")
+    if args.max_time is not None and not (math.isfinite(args.max_time) and args.max_time > 0.0):
+        raise UserError("--max-time must be a positive number of seconds")
+    return SitlOptions(lockstep=args.lockstep, speed=args.speed, drop=args.drop, seed=args.seed,
+                       gcs_port=args.gcs_port, log_path=args.log)
+
+
+def run(args: argparse.Namespace) -> int:
+    options = _options(args)
+    airframe = load_airframe_or_fail(args.airframe)
+    stop = {"now": False}
+
+    def on_signal(signum, frame) -> None:
+        stop["now"] = True
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        if args.mission is None:
+            serve_sitl(airframe, args.airframe, args.controller, options, lambda: stop["now"])
+            print("hexlink sitl: stopped", file=sys.stderr)
+            return 0
+        return _fly_command(args, airframe, options, lambda: stop["now"])
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def _fly_command(args, airframe: Airframe, options: SitlOptions, should_stop) -> int:
+    from hexlink.mission.files import load_mission
+    from sim.closed_loop import RunConfig
+
+    try:
+        mission = load_mission(args.mission)
+    except MissionError as exc:
+        raise UserError(str(exc)) from None
+    controller = args.controller or default_controller(airframe)
+
+    def progress(t_s: float, reached: int, total: int) -> None:
+        print(f"\r  t = {t_s:7.1f} s   waypoint {min(reached + 1, total)} of {total}", end="", file=sys.stderr)
+
+    run_ = fly_sitl(mission, airframe, args.airframe, controller, options,
+                    progress=None if args.json else progress, config=RunConfig(max_time_s=args.max_time),
+                    should_stop=should_stop)
+    result = run_.result
+    if args.json:
+        print(json.dumps(result.summary_dict()))
+    else:
+        print("\r" + " " * 50 + "\r", end="", file=sys.stderr)
+        print(_summary_text(result, args, controller, options))
+    return 0 if result.status.value == "completed" else 1
+
+
+def _summary_text(result, args, controller: str, options: SitlOptions) -> str:
+    """The lines ``hexsim run`` prints, plus how the pair ran."""
+    o = result.offset
+    offset = "n/a" if o is None else f"mean {o.mean:.3f} m, std {o.std:.3f} m, max {o.max:.3f} m"
+    mode = "lockstep" if options.lockstep else f"real time x{options.speed:g}"
+    if options.drop:
+        mode += f", {100 * options.drop:g} % of datagrams dropped"
+    lines = [
+        f"{args.mission}: {result.status.value} ({result.reason})",
+        f"  controller      {controller} on {args.airframe}",
+        f"  waypoints       {result.waypoints_reached} of {result.waypoints_total}",
+        f"  flight time     {result.flight_time_s:.2f} s",
+        f"  offset          {offset}",
+        f"  motor thrust    {result.thrust_min_n:.2f} .. {result.thrust_max_n:.2f} N",
+        f"  wall time       {result.wall_s:.2f} s ({result.realtime_factor:.1f}x real time, two processes, {mode})",
+    ]
+    if options.log_path:
+        lines.append(f"  log             {options.log_path}")
+    return "\n".join(lines)

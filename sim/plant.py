@@ -1,0 +1,494 @@
+"""The MAVLink plant server: the physics on the far side of the plant link (DESIGN.md 4).
+
+:class:`PlantServer` is sans-socket: it takes received packets and the wall time and
+returns datagrams to send, so every rule below is testable without sleeping. :func:`serve`
+is the thin I/O loop around it (one :class:`hexlink.link.UdpEndpoint`, the ``--drop``
+fault injection, signals).
+
+Protocol (DESIGN.md section 4)
+------------------------------
+* In: HIL_ACTUATOR_CONTROLS, ``controls[0..5]`` = thrust / thrust_max (0..1 planar,
+  -1..1 omni), ``mode`` bit MAV_MODE_FLAG_SAFETY_ARMED (clear: motors off), ``flags`` bit 0
+  lockstep, ``time_usec`` = the plant time the command answers. HEARTBEAT.
+* Out, to the last sender of a valid HEARTBEAT or accepted command: ODOMETRY and
+  HIL_STATE_QUATERNION in one datagram per control period, HEARTBEAT at 1 Hz (wall).
+  ODOMETRY: ``frame_id`` = ``child_frame_id`` = MAV_FRAME_LOCAL_NED, so position *and
+  velocity* are NED (MAVLink reads the velocity in ``child_frame_id``); quaternion body
+  (FRD) to NED, w first; body rates FRD; covariances unknown (NaN first element);
+  ``reset_counter`` random per plant process (a restarted plant is a reset).
+  HIL_STATE_QUATERNION: PX4's form, position as latitude/longitude/altitude about
+  ``home`` (flat earth about home: exact to millimetres within kilometres), specific force
+  in mG from the velocity change over the control period.
+* Every value travels as float32 (MAVLink); the plant's own state stays float64 and is
+  never rounded, so a lockstep run differs from the in-process runner only by what the
+  controller sees (float32 state, float32 thrust ratios): below a micrometre of offset on
+  the seed 000 missions (``tests/test_sitl.py`` checks it exactly).
+
+Time
+----
+The plant owns time: physics steps ``dt = 1 / physics_rate_hz`` (RK4), ``t = steps * dt``
+exactly as ``sim/closed_loop.py`` counts it, ``time_usec = steps * 1e6 / physics_rate_hz``.
+
+* Lockstep: the plant sends the state at t and waits for controls stamped t; then it
+  integrates one control period and sends the state at t + period. Without an answer it
+  re-sends the state after ``resend_s`` (doubling up to 0.25 s while nobody answers, so a
+  dead companion costs nothing). Duplicate or late controls (another time stamp) are
+  ignored. It never blocks: time simply does not move without controls.
+* Real time: the physics follows the wall clock times ``speed``; the last valid controls
+  are held; a plant held up for more than five control periods (a loaded machine) lets
+  sim time slip instead of integrating the debt on stale controls (counted: lag skips); after ``cut_after_s`` (0.5 s wall) without any the motors are cut (one line on
+  stderr), and they run again when controls come back (one line).
+
+Garbage, bad CRCs (counted by the endpoint), NaN or out-of-range controls (counted here)
+are dropped; the last valid command stays.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from hexlink.airframe import Airframe, OmniHexParams, PlanarHexParams
+from hexlink.link import Address, MessageLayout, UdpEndpoint, mavlink
+from hexlink.state import VehicleState
+from sim import omni_hex, planar_hex
+
+__all__ = [
+    "DEFAULT_HOME",
+    "PLANT_COMPONENT_ID",
+    "PlantCounters",
+    "PlantServer",
+    "serve",
+]
+
+DEFAULT_HOME = (47.397742, 8.545594, 488.0)  # PX4 SITL's default home (lat, lon, alt AMSL)
+PLANT_COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the world is not an autopilot component
+_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+_LOCKSTEP_FLAG = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+_HIL_ACTUATOR_CONTROLS = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
+_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
+_FRAME_NED = mavlink.MAV_FRAME_LOCAL_NED
+_NAN_COVARIANCE = (math.nan,) + (0.0,) * 20
+_ODOMETRY = MessageLayout(mavlink.MAVLink_odometry_message)
+_HIL_STATE = MessageLayout(mavlink.MAVLink_hil_state_quaternion_message)
+_CONTROLS = MessageLayout(mavlink.MAVLink_hil_actuator_controls_message)
+_MAX_RESEND_S = 0.25
+_MAX_LAG_PERIODS = 5  # real time: a plant this many control periods behind skips ahead
+_G0 = 9.80665  # mG of HIL_STATE_QUATERNION
+_EARTH_A = 6378137.0  # WGS84
+_EARTH_E2 = 6.69437999014e-3
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+@dataclass
+class PlantCounters:
+    """What the plant did with the packets the endpoint let through."""
+
+    controls_applied: int = 0
+    controls_stale: int = 0  # duplicate, late, or stamped with a time not yet reached
+    controls_invalid: int = 0  # NaN, out of range, too few channels
+    states_sent: int = 0
+    resends: int = 0
+    motor_cuts: int = 0
+    dropped_in: int = 0  # --drop
+    dropped_out: int = 0
+    lag_skips: int = 0  # real time: the plant fell behind and skipped ahead
+
+    def as_dict(self) -> dict[str, int]:
+        return dict(self.__dict__)
+
+
+class _Physics:
+    """One airframe's plant: ``step(t, x, u)``, ``state(t, x)``, as closed_loop runs them."""
+
+    def __init__(self, airframe: Airframe, dt_s: float):
+        self.airframe = airframe
+        if isinstance(airframe, PlanarHexParams):
+            config = planar_hex.PlanarPlantConfig(airframe)
+            self.step = lambda t, x, u: planar_hex.step(t, x, u, config, dt_s)
+            self.state = planar_hex.to_vehicle_state
+            self.initial = planar_hex.initial_state
+        elif isinstance(airframe, OmniHexParams):
+            self.step = lambda t, x, u: omni_hex.step(t, x, omni_hex.clamp_thrusts(u, airframe), airframe, dt_s)
+            self.state = omni_hex.to_vehicle_state
+            self.initial = omni_hex.initial_state
+        else:  # pragma: no cover - load_airframe makes only these two
+            raise TypeError(f"no plant for airframe {airframe!r}")
+        self.thrust_max_n = airframe.thrust_max_n
+        # Lowest accepted control: 0 for one-way rotors, -1 for reversible ones.
+        self.control_min = airframe.thrust_min_n / airframe.thrust_max_n
+
+
+class PlantServer:
+    """The plant as a sans-socket state machine (see the module docstring for the rules).
+
+    Parameters
+    ----------
+    airframe : PlanarHexParams or OmniHexParams, the plant's truth.
+    lockstep : True for lockstep, False for real time at ``speed``.
+    speed : real-time factor of the wall clock (ignored in lockstep), > 0.
+    control_period_s : time between two states (4 ms = 250 Hz).
+    physics_rate_hz : RK4 rate (1 kHz); ``control_period_s`` must be a whole number of steps.
+    home : (lat_deg, lon_deg, alt_amsl_m) of NED (0, 0, 0), for HIL_STATE_QUATERNION.
+    resend_s : lockstep, first re-send of an unanswered state after this wall time.
+    cut_after_s : real time, cut the motors after this long without valid controls.
+    say : where one-line notices go (stderr).
+
+    Use: feed :meth:`handle` each received datagram's packets, call :meth:`poll` at
+    :meth:`next_wakeup` at the latest; both return ``(datagram, address)`` pairs to send.
+    """
+
+    def __init__(
+        self,
+        airframe: Airframe,
+        *,
+        lockstep: bool = False,
+        speed: float = 1.0,
+        control_period_s: float = 0.004,
+        physics_rate_hz: int = 1000,
+        home: tuple[float, float, float] = DEFAULT_HOME,
+        resend_s: float = 0.003,
+        cut_after_s: float = 0.5,
+        say: Callable[[str], None] = _stderr,
+    ):
+        ratio = round(control_period_s * physics_rate_hz)
+        if ratio < 1 or abs(ratio - control_period_s * physics_rate_hz) > 1e-9:
+            raise ValueError("the control period must be a whole number of physics steps")
+        if not (speed > 0.0 and math.isfinite(speed)):
+            raise ValueError("speed must be a positive number")
+        self.lockstep = lockstep
+        self.speed = speed
+        self.ratio = ratio
+        self.dt_s = 1.0 / physics_rate_hz
+        self.step_us = 1_000_000 // physics_rate_hz if 1_000_000 % physics_rate_hz == 0 else None
+        self.physics = _Physics(airframe, self.dt_s)
+        self.resend_s = resend_s
+        self.cut_after_s = cut_after_s
+        self.say = say
+        self.counters = PlantCounters()
+        # ODOMETRY's reset_counter: drawn per plant process, so that a companion sees a
+        # restarted plant as a reset even when the new plant's clock has passed the old one.
+        self.reset_counter = random.SystemRandom().randrange(256)
+        self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=PLANT_COMPONENT_ID)
+        self._geo = _flat_earth(home)
+        # World.
+        self.steps = 0
+        self.x = list(self.physics.initial())
+        self.thrusts_n = [0.0] * 6
+        self._previous_velocity = (0.0, 0.0, 0.0)
+        # Link.
+        self.peer: Address | None = None
+        self._next_heartbeat = -math.inf
+        self._state_datagram: bytes | None = None
+        self._state_time_us = -1
+        self._last_send = -math.inf
+        self._resend_interval = resend_s
+        # Controls.
+        self._last_controls_time_us = -1
+        self._last_controls_wall: float | None = None
+        self._silent = False  # motors cut (real time) / time held (lockstep) for lack of controls
+        # Real-time clock: sim steps = base_steps + (wall - base_wall) * speed / dt.
+        self._base_wall: float | None = None
+        self._base_steps = 0
+
+    # --- time ---------------------------------------------------------------------------
+
+    @property
+    def time_s(self) -> float:
+        return self.steps * self.dt_s
+
+    @property
+    def time_us(self) -> int:
+        if self.step_us is not None:
+            return self.steps * self.step_us
+        return round(self.steps * self.dt_s * 1e6)
+
+    def vehicle_state(self) -> VehicleState:
+        return self.physics.state(self.time_s, self.x)
+
+    # --- input --------------------------------------------------------------------------
+
+    def handle(self, packets: Sequence, address: Address, now: float) -> list[tuple[bytes, Address]]:
+        """Act on the packets of one datagram from ``address`` received at ``now`` (wall s)."""
+        out: list[tuple[bytes, Address]] = []
+        for packet in packets:
+            if packet.msgid == _HIL_ACTUATOR_CONTROLS:
+                out += self._on_controls(_CONTROLS.unpack(packet.raw), address, now)
+            elif packet.msgid == _HEARTBEAT:
+                out += self._on_peer(address, now)
+        return out
+
+    def _on_peer(self, address: Address, now: float) -> list[tuple[bytes, Address]]:
+        """A valid sender: answer it from now on; in lockstep give it the awaited state."""
+        if address == self.peer:
+            return []
+        self.peer = address
+        self._next_heartbeat = now
+        if self.lockstep:
+            return self._send_state(now, fresh=self._state_datagram is None)
+        return []
+
+    def _on_controls(self, fields: tuple, address: Address, now: float) -> list[tuple[bytes, Address]]:
+        """HIL_ACTUATOR_CONTROLS in wire order: time_usec, flags, controls[16], mode."""
+        values = fields[2:8]
+        lo = self.physics.control_min
+        for c in values:
+            if not lo <= c <= 1.0:  # also refuses NaN
+                self.counters.controls_invalid += 1
+                return []
+        stamp = fields[0]
+        if self.lockstep:
+            fresh = stamp == self._state_time_us and self._state_datagram is not None
+        else:
+            fresh = self._last_controls_time_us < stamp <= self.time_us
+        if not fresh:
+            self.counters.controls_stale += 1
+            return []
+        self.counters.controls_applied += 1
+        self.peer = address  # the plant answers whoever commands it
+        out: list[tuple[bytes, Address]] = []
+        self._last_controls_time_us = stamp
+        self._last_controls_wall = now
+        if self._silent:
+            self._silent = False
+            self.say(f"hexsim plant: controls are back at t = {self.time_s:.3f} s"
+                     + ("" if self.lockstep else ": motors running"))
+        if fields[18] & _ARMED:
+            scale = self.physics.thrust_max_n
+            self.thrusts_n = [c * scale for c in values]
+        else:
+            self.thrusts_n = [0.0] * 6
+        if self.lockstep:
+            self._advance(self.ratio)
+            out = self._send_state(now, fresh=True)
+        return out
+
+    # --- timers -------------------------------------------------------------------------
+
+    def poll(self, now: float) -> list[tuple[bytes, Address]]:
+        """Whatever is due at ``now`` (wall s): physics (real time), re-sends, heartbeats."""
+        out: list[tuple[bytes, Address]] = []
+        if self.peer is not None and now >= self._next_heartbeat:
+            self._next_heartbeat = now + 1.0
+            out.append((self._packed_heartbeat(), self.peer))
+        self._check_silence(now)
+        if self.lockstep:
+            if self._state_datagram is not None and now - self._last_send >= self._resend_interval:
+                self.counters.resends += 1
+                self._resend_interval = min(2.0 * self._resend_interval, _MAX_RESEND_S)
+                out += self._send_state(now, fresh=False)
+        else:
+            out += self._follow_wall_clock(now)
+        return out
+
+    def next_wakeup(self, now: float) -> float:
+        """The wall time by which :meth:`poll` must run again."""
+        wake = self._next_heartbeat if self.peer is not None else now + 0.1
+        if self._last_controls_wall is not None and not self._silent:
+            wake = min(wake, self._last_controls_wall + self.cut_after_s)
+        if self.lockstep:
+            if self._state_datagram is not None:
+                wake = min(wake, self._last_send + self._resend_interval)
+        elif self._base_wall is not None:
+            next_state = (self.steps // self.ratio + 1) * self.ratio
+            wake = min(wake, self._base_wall + (next_state - self._base_steps) * self.dt_s / self.speed)
+        else:
+            wake = now
+        return wake
+
+    def _check_silence(self, now: float) -> None:
+        if self._silent or self._last_controls_wall is None:
+            return
+        if now - self._last_controls_wall < self.cut_after_s:
+            return
+        self._silent = True
+        if self.lockstep:
+            self.say(f"hexsim plant: no controls for {self.cut_after_s:g} s: sim time held at "
+                     f"t = {self.time_s:.3f} s (lockstep)")
+        else:
+            self.counters.motor_cuts += 1
+            self.thrusts_n = [0.0] * 6
+            self.say(f"hexsim plant: no controls for {self.cut_after_s:g} s: motors cut at "
+                     f"t = {self.time_s:.3f} s")
+
+    def _follow_wall_clock(self, now: float) -> list[tuple[bytes, Address]]:
+        if self._base_wall is None:
+            self._base_wall, self._base_steps = now, self.steps
+            return self._send_state(now, fresh=True)
+        target = self._base_steps + int((now - self._base_wall) * self.speed / self.dt_s + 1e-9)
+        if target - self.steps > _MAX_LAG_PERIODS * self.ratio:
+            # The plant itself was held up (a loaded machine): let sim time slip rather than
+            # replay the debt on stale controls, as Gazebo's real-time factor drops under load.
+            self.counters.lag_skips += 1
+            self._base_wall, self._base_steps = now, self.steps
+            target = self.steps + 1
+        out: list[tuple[bytes, Address]] = []
+        # Every control period that is due, each with its state: the companion's controllers
+        # are fixed-rate and must see every period (a late burst is at most five).
+        while (self.steps // self.ratio + 1) * self.ratio <= target:
+            self._advance((self.steps // self.ratio + 1) * self.ratio - self.steps)
+            out += self._send_state(now, fresh=True)
+        return out
+
+    # --- physics and output ---------------------------------------------------------------
+
+    def _advance(self, steps: int) -> None:
+        step, x, u, dt = self.physics.step, self.x, self.thrusts_n, self.dt_s
+        n = self.steps
+        for _ in range(steps):
+            x = step(n * dt, x, u)
+            n += 1
+        self.steps = n
+        if not all(map(math.isfinite, x)):
+            self.say(f"hexsim plant: the state stopped being finite at t = {self.time_s:.3f} s; "
+                     "the vehicle is put back landed at home")
+            x = list(self.physics.initial())
+        self.x = x
+
+    def _send_state(self, now: float, fresh: bool) -> list[tuple[bytes, Address]]:
+        if fresh or self._state_datagram is None:
+            self._state_datagram = self._pack_state()
+            self._state_time_us = self.time_us
+            self._resend_interval = self.resend_s
+        self._last_send = now
+        if self.peer is None:
+            return []
+        self.counters.states_sent += 1
+        return [(self._state_datagram, self.peer)]
+
+    def _pack(self, msg) -> bytes:
+        data = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) & 0xFF
+        return data
+
+    def _pack_fast(self, layout: MessageLayout, *values) -> bytes:
+        mav = self.mav
+        data = layout.pack(mav.seq, mav.srcSystem, PLANT_COMPONENT_ID, *values)
+        mav.seq = (mav.seq + 1) & 0xFF
+        return data
+
+    def _packed_heartbeat(self) -> bytes:
+        return self._pack(self.mav.heartbeat_encode(
+            mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE))
+
+    def _pack_state(self) -> bytes:
+        """ODOMETRY then HIL_STATE_QUATERNION of the current state, one datagram."""
+        s = self.vehicle_state()
+        t_us = self.time_us
+        n, e, d = s.position_ned_m
+        vn, ve, vd = s.velocity_ned_mps
+        p, q, r = s.body_rates_radps
+        odometry = self._pack_fast(
+            _ODOMETRY, t_us, n, e, d, *s.quaternion, vn, ve, vd, p, q, r, *_NAN_COVARIANCE, *_NAN_COVARIANCE,
+            _FRAME_NED, _FRAME_NED, self.reset_counter, mavlink.MAV_ESTIMATOR_TYPE_NAIVE, 100)
+        lat, lon, alt = self._geo(n, e, d)
+        acc = self._specific_force_body(s)
+        self._previous_velocity = s.velocity_ned_mps
+        speed = _uint16(math.sqrt(vn * vn + ve * ve + vd * vd) * 100.0)
+        hil = self._pack_fast(
+            _HIL_STATE, t_us, *s.quaternion, p, q, r, lat, lon, alt,
+            _int16(vn * 100.0), _int16(ve * 100.0), _int16(vd * 100.0), speed, speed,
+            _int16(acc[0] * 1000.0 / _G0), _int16(acc[1] * 1000.0 / _G0), _int16(acc[2] * 1000.0 / _G0))
+        return odometry + hil
+
+    def _specific_force_body(self, s: VehicleState) -> tuple[float, float, float]:
+        """What an accelerometer reads (FRD, m/s^2): R^T (a - g), a from the last period."""
+        period = self.ratio * self.dt_s
+        a = [(v - pv) / period for v, pv in zip(s.velocity_ned_mps, self._previous_velocity)]
+        a[2] -= self.physics.airframe.gravity_mps2
+        w, x, y, z = s.quaternion
+        # Rows of R^T are the columns of R (body axes in NED).
+        return (
+            (1 - 2 * (y * y + z * z)) * a[0] + 2 * (x * y + w * z) * a[1] + 2 * (x * z - w * y) * a[2],
+            2 * (x * y - w * z) * a[0] + (1 - 2 * (x * x + z * z)) * a[1] + 2 * (y * z + w * x) * a[2],
+            2 * (x * z + w * y) * a[0] + 2 * (y * z - w * x) * a[1] + (1 - 2 * (x * x + y * y)) * a[2],
+        )
+
+    def stats_line(self, endpoint: UdpEndpoint | None = None) -> str:
+        c = self.counters
+        parts = [
+            f"sim time {self.time_s:.3f} s",
+            f"{c.controls_applied} controls applied",
+            f"{c.controls_stale} stale",
+            f"{c.controls_invalid} invalid",
+        ]
+        if endpoint is not None:
+            e = endpoint.counters
+            parts += [f"{e.bad_packets} bad packets", f"{e.unknown_packets} unknown"]
+        parts += [f"{c.states_sent} states sent", f"{c.resends} re-sends", f"{c.motor_cuts} motor cuts",
+                  f"{c.lag_skips} lag skips", f"dropped {c.dropped_in} in / {c.dropped_out} out"]
+        return "hexsim plant: stats: " + ", ".join(parts)
+
+
+def _int16(v: float) -> int:
+    return max(-32768, min(32767, round(v))) if math.isfinite(v) else 0
+
+
+def _uint16(v: float) -> int:
+    return max(0, min(65535, round(v))) if math.isfinite(v) else 0
+
+
+def _flat_earth(home: tuple[float, float, float]) -> Callable[[float, float, float], tuple[int, int, int]]:
+    """NED metres about ``home`` -> (lat degE7, lon degE7, alt mm AMSL), WGS84 radii at home."""
+    lat0, lon0, alt0 = home
+    s = math.sin(math.radians(lat0))
+    w = math.sqrt(1.0 - _EARTH_E2 * s * s)
+    meridian = _EARTH_A * (1.0 - _EARTH_E2) / (w * w * w) + alt0
+    normal = (_EARTH_A / w + alt0) * math.cos(math.radians(lat0))
+    deg_per_m_lat = math.degrees(1.0 / meridian)
+    deg_per_m_lon = math.degrees(1.0 / normal) if normal > 1e-6 else 0.0
+
+    def geo(n: float, e: float, d: float) -> tuple[int, int, int]:
+        lat = lat0 + n * deg_per_m_lat
+        lon = lon0 + e * deg_per_m_lon
+        return round(lat * 1e7), round(lon * 1e7), round((alt0 - d) * 1000.0)
+
+    return geo
+
+
+def serve(
+    server: PlantServer,
+    endpoint: UdpEndpoint,
+    should_stop: Callable[[], bool],
+    *,
+    drop: float = 0.0,
+    seed: int | None = None,
+    clock: Callable[[], float] = time.monotonic,
+) -> None:
+    """Run ``server`` on ``endpoint`` until ``should_stop()``; every wait has a timeout.
+
+    ``drop``: each datagram in and out is lost with this probability (seeded ``seed``).
+    """
+    rng = random.Random(seed)
+    counters = server.counters
+
+    def send(out: list[tuple[bytes, Address]]) -> None:
+        for data, address in out:
+            if drop and rng.random() < drop:
+                counters.dropped_out += 1
+                continue
+            endpoint.send_bytes(data, address)
+
+    while not should_stop():
+        now = clock()
+        timeout = min(server.next_wakeup(now) - now, 0.1)
+        if timeout > 0.0:
+            endpoint.wait(timeout)
+        while True:
+            got = endpoint.receive_nowait()
+            if got is None:
+                break
+            packets, address = got
+            if drop and rng.random() < drop:
+                counters.dropped_in += 1
+                continue
+            if packets:
+                send(server.handle(packets, address, clock()))
+        send(server.poll(clock()))

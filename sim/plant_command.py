@@ -1,0 +1,121 @@
+"""``hexsim plant``: the MAVLink plant server on a UDP port (lockstep or real time).
+
+The first stdout line says where it listens (``--port 0`` takes a free port, and that line
+is how ``hexlink sitl`` learns it); notices go to stderr one line each; SIGINT or SIGTERM
+stops it with a stats line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import math
+import os
+import signal
+import sys
+
+from hexlink.airframe import AirframeError, load_airframe
+from hexlink.cli_support import UserError
+from hexlink.link import DEFAULT_HOST, PLANT_PORT, UdpEndpoint
+from sim.plant import DEFAULT_HOME, PlantServer, serve
+
+__all__ = ["add_arguments", "parse_home", "run"]
+
+# Nothing is decoded into pymavlink objects: the plant reads HIL_ACTUATOR_CONTROLS through a
+# precompiled layout and HEARTBEAT by its id (both CRC-checked by the endpoint).
+_DECODE: tuple[int, ...] = ()
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--airframe", default="planar-hex",
+                        help="planar-hex, omni-hex or a path to an airframe .toml (default: %(default)s)")
+    parser.add_argument("--port", type=int, default=PLANT_PORT,
+                        help="UDP port to listen on, 0 for any free one (default: %(default)s)")
+    parser.add_argument("--bind", default=DEFAULT_HOST, help="address to listen on (default: %(default)s)")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true",
+                      help="advance time only when the companion has answered the last state")
+    mode.add_argument("--speed", type=float, default=1.0, metavar="F",
+                      help="real time times F (default: %(default)s)")
+    parser.add_argument("--drop", type=float, default=0.0, metavar="P",
+                        help="lose each datagram in and out with probability P (fault injection)")
+    parser.add_argument("--seed", type=int, default=None, metavar="N", help="seed of --drop's draws")
+    parser.add_argument("--exit-with-parent", action="store_true",
+                        help="stop when the process that started this one ends (hexlink sitl uses it)")
+    parser.add_argument("--home", default=None, metavar="LAT,LON,ALT",
+                        help="geodetic position of NED (0, 0, 0) for HIL_STATE_QUATERNION "
+                             "(default: PX4's SITL home)")
+
+
+def parse_home(text: str | None) -> tuple[float, float, float]:
+    """``LAT,LON,ALT`` (degrees, degrees, metres AMSL) or PX4's default home."""
+    if text is None:
+        return DEFAULT_HOME
+    try:
+        lat, lon, alt = (float(v) for v in text.split(","))
+    except ValueError:
+        raise UserError(f"--home {text!r} is not LAT,LON,ALT (three numbers)") from None
+    if not (abs(lat) <= 90.0 and abs(lon) <= 180.0 and math.isfinite(alt)):
+        raise UserError(f"--home {text!r} is not a position: latitude within 90, longitude within 180 deg")
+    return lat, lon, alt
+
+
+def _or_orphaned(should_stop):
+    """``should_stop`` that is also true once the parent process is gone.
+
+    Linux: the kernel sends SIGTERM when the parent dies (PR_SET_PDEATHSIG, set here in the
+    child itself, which is safe where a ``preexec_fn`` is not); everywhere: the parent id
+    changes when the parent dies, checked on every loop (every 0.1 s at the latest).
+    """
+    parent = os.getppid()
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # no prctl: the parent-id check below still works
+            parent = os.getppid()
+    return lambda: should_stop() or os.getppid() != parent
+
+
+def _check(args: argparse.Namespace) -> None:
+    if not (math.isfinite(args.speed) and args.speed > 0.0):
+        raise UserError("--speed must be a positive number")
+    if not 0.0 <= args.drop < 1.0:
+        raise UserError("--drop must be a probability in [0, 1)")
+    if not 0 <= args.port <= 65535:
+        raise UserError(f"--port {args.port} is not a UDP port (0-65535)")
+
+
+def run(args: argparse.Namespace) -> int:
+    _check(args)
+    try:
+        airframe = load_airframe(args.airframe)
+    except AirframeError as exc:
+        raise UserError(str(exc)) from None
+    home = parse_home(args.home)
+    server = PlantServer(airframe, lockstep=args.lockstep, speed=args.speed, home=home)
+    endpoint = UdpEndpoint((args.bind, args.port), src_component=server.mav.srcComponent, decode_ids=_DECODE)
+    stop = {"now": False}
+
+    def on_signal(signum, frame) -> None:
+        stop["now"] = True
+
+    should_stop = (lambda: stop["now"]) if not args.exit_with_parent else _or_orphaned(lambda: stop["now"])
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    mode = "lockstep" if args.lockstep else f"real time x{args.speed:g}"
+    host, port = endpoint.address
+    print(f"hexsim plant: {airframe.kind}, {mode}, listening on {host}:{port}", flush=True)
+    # Keep the startup objects (modules, pymavlink's tables) out of full collections: a full
+    # pass over them takes milliseconds, which real time would feel as a stall.
+    gc.collect()
+    gc.freeze()
+    try:
+        serve(server, endpoint, should_stop, drop=args.drop, seed=args.seed)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        endpoint.close()
+        print(server.stats_line(endpoint), file=sys.stderr, flush=True)
+    return 0
