@@ -27,16 +27,20 @@ Rules that matter
   timestamped with the companion's clock in microseconds, i.e. plant time (the reader's
   and the replay's clock, DESIGN.md section 8).
 
-The vehicle: :func:`make_vehicle` uses ``hexlink.vehicle.Vehicle`` when that module imports
-and otherwise :class:`ScriptedVehicle` (TEMPORARY: a minimal stand-in that flies a mission
-given through its Python API and ignores ground stations; remove it once
-``hexlink/vehicle.py`` lands).
+* Parameters take effect in flight: when ``vehicle.params.version`` changes, the planar
+  controller is rebuilt with the new gains (``dataclasses.replace``, which re-runs its
+  ``__post_init__`` and so its cached plan and constants) on the same route and memory, so
+  the flight goes on without a jolt. A plan is never rebuilt for a parameter (a new route
+  starts its reference from rest). The omni controllers have no MAVLink parameters yet.
+
+The vehicle is :class:`hexlink.vehicle.Vehicle` (:func:`make_vehicle`).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import gc
 import math
 import select
@@ -50,7 +54,7 @@ from hexlink.airframe import Airframe, AirframeError, OmniHexParams, load_airfra
 from hexlink.cli_support import UserError
 from hexlink.control.planar import PLANAR_CONTROLLERS, PlanarController
 from hexlink.control.route import build_route
-from hexlink.flight_plan import IDLE_PLAN, FlightPlan, FlightProgress, PlanKind, VehicleProtocol
+from hexlink.flight_plan import FlightPlan, FlightProgress, PlanKind, VehicleProtocol
 from hexlink.link import (
     DEFAULT_HOST,
     GCS_PORT,
@@ -62,14 +66,16 @@ from hexlink.link import (
     mavlink,
     parse_address,
 )
+from hexlink.log_preamble import params_marker_messages, plan_marker_messages, preamble_messages
 from hexlink.mission.items import Mission, MissionError, Waypoint, mission_to_waypoints
+from hexlink.params import Params
 from hexlink.state import VehicleState
 from hexlink.tlog import TlogWriter
+from hexlink.vehicle import Vehicle
 
 __all__ = [
     "OMNI_CONTROLLER_NAMES",
     "Companion",
-    "ScriptedVehicle",
     "StepRecord",
     "add_arguments",
     "check_controller",
@@ -85,8 +91,6 @@ _ODOMETRY = mavlink.MAVLINK_MSG_ID_ODOMETRY
 _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _LOCKSTEP = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 _BODY_FRD = mavlink.MAV_FRAME_BODY_FRD
-_PX4_AUTO_MISSION = 4 << 16 | 4 << 24
-_PX4_AUTO_READY = 4 << 16 | 1 << 24
 _SILENT_OBSERVE_S = 0.1
 _MAX_BACKLOG = 5  # real time: states queued beyond this many are logged, not stepped
 _TICK_US = 20_000  # vehicle.tick at 50 Hz of companion clock
@@ -126,101 +130,52 @@ def check_controller(airframe: Airframe, name: str) -> None:
                         f"choose {' or '.join(names)}")
 
 
+def planar_gains(params: Params) -> dict:
+    """PlanarController's gain fields as ``params`` has them (keyword arguments)."""
+    return {"locomotion_gains": params.locomotion_gains(), "lelkov_gains": params.lelkov_gains(),
+            "path_gains": params.path_gains()}
+
+
 def make_controller(airframe: Airframe, name: str, start_ned_m: Sequence[float],
-                    waypoints: Sequence[Waypoint], control_period_s: float):
+                    waypoints: Sequence[Waypoint], control_period_s: float,
+                    params: Params | None = None):
     """The controller that flies ``waypoints`` from ``start_ned_m`` (a pure object with
-    ``initial_memory(state)`` and ``step(state, memory) -> (thrusts_n, memory, info)``)."""
+    ``initial_memory(state)`` and ``step(state, memory) -> (thrusts_n, memory, info)``),
+    with the planar gains of ``params`` (the defaults if None; the omni-hex controllers
+    take no parameters yet)."""
     if isinstance(airframe, OmniHexParams):
         omni = _omni_module()
         return omni.OmniController.from_waypoints(name, airframe, waypoints, start_ned_m,
                                                   control_period_s=control_period_s)
-    return PlanarController(name, airframe, build_route(start_ned_m, waypoints), control_period_s)
+    gains = planar_gains(params) if params is not None else {}
+    return PlanarController(name, airframe, build_route(start_ned_m, waypoints), control_period_s, **gains)
+
+
+def with_params(controller, params: Params):
+    """``controller`` with the gains of ``params``, same route (memory stays valid).
+
+    ``dataclasses.replace`` builds a new PlanarController, so its ``__post_init__`` derives
+    the path plan and locomotion constants from the new gains. Other controllers are
+    returned as they are.
+    """
+    if not isinstance(controller, PlanarController):
+        return controller
+    return dataclasses.replace(controller, **planar_gains(params))
 
 
 # --- vehicles -----------------------------------------------------------------------------
 
 
-class ScriptedVehicle:
-    """TEMPORARY stand-in for ``hexlink.vehicle.Vehicle`` (VehicleProtocol, minimal).
+def make_vehicle(airframe: Airframe, home: tuple[float, float, float] | None = None, *,
+                 require_signing: bool = False) -> Vehicle:
+    """The vehicle state machine for ``airframe``, landed at ``home`` (PX4's default if None).
 
-    Flies a mission given with :meth:`load_mission`, :meth:`arm`, :meth:`start_mission`;
-    ignores ground-station messages; sends a HEARTBEAT (PX4 hexarotor) once a second and
-    LOCAL_POSITION_NED at 5 Hz (so a ground station, or a test, can see it fly).
+    ``require_signing``: refuse unsigned messages that would change anything (the GCS link
+    then has a signing key).
     """
-
-    def __init__(self, *, attitude_items: bool = False):
-        self.attitude_items = attitude_items
-        self._plan = IDLE_PLAN
-        self._waypoints: tuple[Waypoint, ...] = ()
-        self._armed = False
-        self._next_heartbeat_s = -math.inf
-        self._next_position_s = -math.inf
-        self._mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-        self.last_progress: FlightProgress | None = None
-        self.last_state: VehicleState | None = None
-
-    @property
-    def plan(self) -> FlightPlan:
-        return self._plan
-
-    def load_mission(self, mission: Mission) -> None:
-        self._waypoints = tuple(mission_to_waypoints(mission, attitude_items=self.attitude_items))
-
-    def arm(self, now_s: float) -> str | None:
-        if not self._armed:
-            self._armed = True
-            self._plan = FlightPlan(self._plan.epoch + 1, self._plan.kind, True, self._plan.waypoints)
-        return None
-
-    def start_mission(self, now_s: float) -> str | None:
-        if not self._waypoints:
-            return "no mission is loaded"
-        if not self._armed:
-            return "the vehicle is not armed"
-        self._plan = FlightPlan(self._plan.epoch + 1, PlanKind.MISSION, True, self._waypoints)
-        return None
-
-    def handle(self, msg, now_s: float) -> list:
-        return []
-
-    def tick(self, now_s: float) -> list:
-        out = []
-        if now_s >= self._next_heartbeat_s:
-            self._next_heartbeat_s = now_s + 1.0
-            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (_ARMED if self._armed else 0)
-            mode = _PX4_AUTO_MISSION if self._plan.kind == PlanKind.MISSION else _PX4_AUTO_READY
-            status = mavlink.MAV_STATE_ACTIVE if self._armed else mavlink.MAV_STATE_STANDBY
-            out.append(self._mav.heartbeat_encode(mavlink.MAV_TYPE_HEXAROTOR, mavlink.MAV_AUTOPILOT_PX4,
-                                                  base, mode, status))
-        s = self.last_state
-        if s is not None and now_s >= self._next_position_s:
-            self._next_position_s = now_s + 0.2
-            out.append(self._mav.local_position_ned_encode(int(now_s * 1000) & 0xFFFFFFFF,
-                                                           *s.position_ned_m, *s.velocity_ned_mps))
-        return out
-
-    def observe(self, state, thrusts_n, progress, now_s: float) -> list:
-        self.last_state = state
-        if progress is not None:
-            self.last_progress = progress
-        return []
-
-
-def make_vehicle(airframe: Airframe, home: tuple[float, float, float] | None = None,
-                 say: Callable[[str], None] = _stderr) -> VehicleProtocol:
-    """``hexlink.vehicle.Vehicle(airframe.kind, home)`` if that module imports, else the
-    temporary :class:`ScriptedVehicle` (with one line saying why, unless it is just absent)."""
-    try:
-        from hexlink.vehicle import Vehicle
-    except ModuleNotFoundError as exc:
-        if exc.name != "hexlink.vehicle":
-            say(f"hexlink: hexlink.vehicle does not import ({exc}); using the temporary ScriptedVehicle")
-        return ScriptedVehicle(attitude_items=isinstance(airframe, OmniHexParams))
-    except Exception as exc:  # noqa: BLE001 - a half-written vehicle module must not stop SITL
-        say(f"hexlink: hexlink.vehicle does not import ({type(exc).__name__}: {exc}); "
-            "using the temporary ScriptedVehicle")
-        return ScriptedVehicle(attitude_items=isinstance(airframe, OmniHexParams))
-    return Vehicle(airframe.kind) if home is None else Vehicle(airframe.kind, tuple(home))
+    if home is None:
+        return Vehicle(airframe.kind, require_signing=require_signing)
+    return Vehicle(airframe.kind, tuple(home), require_signing=require_signing)
 
 
 # --- the companion ------------------------------------------------------------------------
@@ -303,9 +258,13 @@ class Companion:
         on_state: Callable[[VehicleState, float], None] | None = None,
         on_step: Callable[[StepRecord], None] | None = None,
         wall_clock: Callable[[], float] = time.monotonic,
+        airframe_name: str | None = None,
     ):
         self.vehicle = vehicle
         self.airframe = airframe
+        # What the log's preamble names, so that replay can rebuild the controller. A
+        # custom .toml airframe is recorded by its kind (its numbers are not in the log).
+        self.airframe_name = airframe_name or airframe.kind
         self.controller_name = controller_name or default_controller(airframe)
         check_controller(airframe, self.controller_name)
         self.plant_link = plant_link
@@ -324,6 +283,7 @@ class Companion:
         self.controller = None
         self._memory = None
         self._built_epoch: int | None = None
+        self._params_version: int | None = None  # vehicle.params.version the gains are from
         # Plant link.
         self.states_received = 0
         self.bad_states = 0
@@ -343,6 +303,8 @@ class Companion:
         self._poller = _Poller(plant_link, gcs_link)
         self._started_wall = wall_clock()
         self._said_waiting = False
+        self._preamble_key = None
+        self._write_preamble(force=True)  # a log stands on its own (DESIGN.md section 8)
 
     # --- clock --------------------------------------------------------------------------
 
@@ -452,6 +414,14 @@ class Companion:
         plan = self.vehicle.plan
         if plan.epoch != self._built_epoch:
             self._rebuild(plan, state)
+        params = self._params()
+        if params is not None and params.version != self._params_version:
+            # Gains changed in flight: same route and memory, new gains.
+            self._params_version = params.version
+            if self.controller is not None:
+                self.controller = with_params(self.controller, params)
+                self._log_messages(params_marker_messages(params))
+                self._preamble_key = None
         flying = plan.armed and plan.kind != PlanKind.IDLE and self.controller is not None
         info = progress = None
         if flying:
@@ -475,12 +445,42 @@ class Companion:
 
     def _rebuild(self, plan: FlightPlan, state: VehicleState) -> None:
         self._built_epoch = plan.epoch
+        # Replay rebuilds the same controller from these: logged after the state that
+        # caused the rebuild and before the answer to it.
+        self._write_preamble()
+        self._log_messages(plan_marker_messages(plan, state.position_ned_m))
         if not plan.armed or plan.kind == PlanKind.IDLE:
             self.controller = self._memory = None
             return
+        params = self._params()
         self.controller = make_controller(self.airframe, self.controller_name, state.position_ned_m,
-                                          plan.waypoints, self.control_period_s)
+                                          plan.waypoints, self.control_period_s, params)
+        self._params_version = None if params is None else params.version
         self._memory = self.controller.initial_memory(state)
+
+    def _log_messages(self, messages) -> None:
+        if self.log is not None:
+            for msg in messages:
+                self.log.write(msg, self._now_us)
+
+    def _write_preamble(self, force: bool = False) -> None:
+        """Airframe, controller, parameters, mission and home into the log, whenever they
+        changed since the last time (hexlink.log_preamble)."""
+        if self.log is None:
+            return
+        vehicle, params = self.vehicle, self._params()
+        mission = getattr(vehicle, "mission", ())
+        home = tuple(getattr(vehicle, "home", (0.0, 0.0, 0.0)))
+        # repr, not ==: NaN mission params never compare equal.
+        key = (None if params is None else params.version, repr(mission), home)
+        if force or key != self._preamble_key:
+            self._preamble_key = key
+            self._log_messages(preamble_messages(self.airframe_name, self.controller_name, params,
+                                                 mission, home, self.control_period_s))
+
+    def _params(self) -> Params | None:
+        # A VehicleProtocol need not have parameters (test doubles); Vehicle always does.
+        return getattr(self.vehicle, "params", None)
 
     def _normalized(self, thrusts_n: Sequence[float]) -> list[float]:
         """Thrust / thrust_max per motor, within the plant's range (NaN -> 0), then zeros."""
@@ -505,11 +505,24 @@ class Companion:
             got = link.receive_nowait()
             if got is None:
                 return
-            for packet in got[0]:
+            packets, address = got
+            for packet in packets:
                 if self.log is not None:
                     self.log.write(packet.raw, self._now_us)
                 if packet.msg is not None:
-                    self._to_gcs(self.vehicle.handle(packet.msg, self.now_s))
+                    self._reply(self.vehicle.handle(packet.msg, self.now_s), packet.sysid, address)
+
+    def _reply(self, messages: list, sysid: int, address: Address) -> None:
+        """Replies addressed to the sender go to the address it wrote from only (another
+        station has no use for them, and a 1000-item upload would double the traffic);
+        the rest (STATUSTEXT, MISSION_CURRENT, ...) go to every station."""
+        for msg in messages:
+            if getattr(msg, "target_system", 0) == sysid and sysid != 0:
+                data = self.gcs_link.send(msg, address)
+                if self.log is not None:
+                    self.log.write(data, self._now_us)
+            else:
+                self._to_gcs([msg])
 
     def _to_gcs(self, messages: list) -> None:
         if not messages or self.gcs_link is None:
@@ -608,10 +621,15 @@ def load_airframe_or_fail(name: str) -> Airframe:
         raise UserError(str(exc)) from None
 
 
-def open_gcs_link(port: int, signing_key: bytes | None = None) -> UdpEndpoint:
-    """The GCS endpoint on 127.0.0.1:``port``, pushing to QGroundControl's 14550."""
+def open_gcs_link(port: int, signing_key: bytes | None = None, host: str = DEFAULT_HOST) -> UdpEndpoint:
+    """The GCS endpoint on ``host``:``port`` (127.0.0.1 unless asked: a ground station on
+    another machine is an explicit choice), pushing to QGroundControl's 127.0.0.1:14550.
+
+    With ``signing_key`` everything sent is signed and received messages are marked
+    signed or not; the vehicle (``require_signing``) decides what to refuse.
+    """
     push = () if port == QGC_PORT else ((DEFAULT_HOST, QGC_PORT),)
-    return UdpEndpoint((DEFAULT_HOST, port), push_to=push, signing_key=signing_key)
+    return UdpEndpoint((host, port), push_to=push, signing_key=signing_key)
 
 
 def open_plant_link() -> UdpEndpoint:
@@ -647,7 +665,7 @@ def run(args: argparse.Namespace) -> int:
             log = stack.enter_context(TlogWriter(args.log)) if args.log else None
             vehicle = make_vehicle(airframe, None if mission is None else mission.home)
             starter = _MissionStarter(vehicle, mission) if mission is not None else None
-            companion = Companion(vehicle, airframe, controller, plant_link=plant, plant_address=plant_address,
+            companion = Companion(vehicle, airframe, controller, airframe_name=args.airframe, plant_link=plant, plant_address=plant_address,
                                   gcs_link=gcs, log=log, on_state=starter)
             host, port = plant_address
             _stderr(f"hexlink companion: {airframe.kind} with {controller}, plant {host}:{port}, "

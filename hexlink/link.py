@@ -36,6 +36,7 @@ from fastcrc import crc16
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from hexlink.cli_support import UserError
+from hexlink.signing import SignatureFirst
 
 if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)
     from typing_extensions import Self
@@ -69,6 +70,14 @@ _IFLAG_SIGNED = 0x01
 _MAX_DATAGRAM = 65535
 _CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mavlink.mavlink_map.items()}
 _mcrf4xx = crc16.mcrf4xx
+
+
+class _LinkMAVLink(SignatureFirst, mavlink.MAVLink):
+    """The dialect's parser with the signature checked before the stream timestamp moves
+    (pymavlink 2.4.50 moves it first: one forged packet with a far-future timestamp would
+    lock the genuine sender out; see :class:`hexlink.signing.SignatureFirst`)."""
+
+
 # MAVLink 2 signing timestamps count 10 us units from 2015-01-01 00:00 UTC.
 _SIGNING_EPOCH_S = 1420070400
 
@@ -219,7 +228,7 @@ class UdpEndpoint:
         self.peers: dict[tuple[int, int], Address] = {}
         self.push_to = tuple(push_to)
         self.decode_ids = None if decode_ids is None else frozenset(decode_ids)
-        self.mav = mavlink.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
+        self.mav = _LinkMAVLink(None, srcSystem=src_system, srcComponent=src_component)
         if signing_key is not None:
             self._setup_signing(signing_key, accept_unsigned)
         self._sock = _bound_socket(bind)

@@ -53,7 +53,7 @@ from hexlink.companion import (
     open_plant_link,
 )
 from hexlink.flight_plan import PlanKind, VehicleProtocol
-from hexlink.link import GCS_PORT
+from hexlink.link import DEFAULT_HOST, GCS_PORT
 from hexlink.mission.items import Mission, MissionError, Waypoint, mission_to_waypoints
 from hexlink.state import VehicleState
 from hexlink.tlog import TlogWriter
@@ -81,6 +81,8 @@ class SitlOptions:
     drop: float = 0.0
     seed: int | None = None
     gcs_port: int = GCS_PORT
+    gcs_bind: str = DEFAULT_HOST  # the GCS link's listening address
+    signing_key: bytes | None = None  # MAVLink 2 signing on the GCS link (32 bytes)
     log_path: str | None = None
     home: tuple[float, float, float] | None = None  # geodetic home for the plant's GPS form
     plant_port: int = 0  # 0: any free port (the plant says which)
@@ -389,7 +391,7 @@ def fly_sitl(
     controller = controller or default_controller(airframe)
     check_controller(airframe, controller)
     waypoints = _waypoints(mission, omni)
-    vehicle = vehicle or make_vehicle(airframe, mission.home)
+    vehicle = vehicle or make_vehicle(airframe, mission.home, require_signing=options.signing_key is not None)
     flight = _Flight(total=len(waypoints), config=config or RunConfig(), omni=omni, progress=progress)
     hooks = _MissionRun(vehicle, mission, flight)
     if options.home is None:
@@ -397,7 +399,7 @@ def fly_sitl(
     with contextlib.ExitStack() as stack:
         gcs, plant_link, log, plant = _open_pair(stack, airframe_name, options)
         address = plant.start()
-        companion = Companion(vehicle, airframe, controller, plant_link=plant_link, plant_address=address,
+        companion = Companion(vehicle, airframe, controller, airframe_name=airframe_name, plant_link=plant_link, plant_address=address,
                               gcs_link=gcs, log=log, on_state=hooks.on_state, on_step=hooks.on_step)
         _fly(companion, plant, flight, should_stop)
         status = plant.stop()
@@ -412,7 +414,7 @@ def _open_pair(stack: contextlib.ExitStack, airframe_name: str, options: SitlOpt
 
     The GCS port is bound first: a port in use ends the run before anything else exists.
     """
-    gcs = stack.enter_context(open_gcs_link(options.gcs_port))
+    gcs = stack.enter_context(open_gcs_link(options.gcs_port, options.signing_key, options.gcs_bind))
     plant_link = stack.enter_context(open_plant_link())
     log = stack.enter_context(TlogWriter(options.log_path)) if options.log_path else None
     if options.lockstep:
@@ -497,16 +499,17 @@ def serve_sitl(airframe: Airframe, airframe_name: str, controller: str | None, o
     """The pair landed at home, serving ground stations until ``should_stop()``."""
     controller = controller or default_controller(airframe)
     check_controller(airframe, controller)
-    vehicle = vehicle or make_vehicle(airframe)
+    vehicle = vehicle or make_vehicle(airframe, require_signing=options.signing_key is not None)
     with contextlib.ExitStack() as stack:
         gcs, plant_link, log, plant = _open_pair(stack, airframe_name, options)
         address = plant.start()
-        companion = Companion(vehicle, airframe, controller, plant_link=plant_link, plant_address=address,
+        companion = Companion(vehicle, airframe, controller, airframe_name=airframe_name, plant_link=plant_link, plant_address=address,
                               gcs_link=gcs, log=log)
         freeze_startup_objects()
         host, port = gcs.address
+        signed = ", signed" if options.signing_key is not None else ""
         print(f"hexlink sitl: {airframe.kind} with {controller}, plant at {address[0]}:{address[1]}, "
-              f"ground stations on {host}:{port} (Ctrl-C to stop)", file=sys.stderr, flush=True)
+              f"ground stations on {host}:{port}{signed} (Ctrl-C to stop)", file=sys.stderr, flush=True)
         while not should_stop():
             companion.run_once(0.05)
             status = plant.exit_status()
@@ -534,6 +537,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log", metavar="FILE.tlog", help="record both links to FILE.tlog")
     parser.add_argument("--gcs-port", type=int, default=GCS_PORT, metavar="N",
                         help="UDP port for ground stations on 127.0.0.1 (default: %(default)s)")
+    parser.add_argument("--gcs-bind", default=DEFAULT_HOST, metavar="HOST",
+                        help="address the GCS port listens on (default: %(default)s; 0.0.0.0 for "
+                             "ground stations on other machines)")
+    parser.add_argument("--signing-key", metavar="FILE",
+                        help="MAVLink 2 signing: a file holding the passphrase (key = its SHA-256, as MAVProxy's); "
+                             "everything sent is signed, unsigned changing messages are refused")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object as the last stdout line instead of the summary")
     parser.add_argument("--max-time", type=float, metavar="S",
@@ -547,8 +556,13 @@ def _options(args: argparse.Namespace) -> SitlOptions:
         raise UserError("--drop must be a probability in [0, 1)")
     if args.max_time is not None and not (math.isfinite(args.max_time) and args.max_time > 0.0):
         raise UserError("--max-time must be a positive number of seconds")
+    key = None
+    if args.signing_key:
+        from hexlink.signing import load_signing_key
+
+        key = load_signing_key(args.signing_key)
     return SitlOptions(lockstep=args.lockstep, speed=args.speed, drop=args.drop, seed=args.seed,
-                       gcs_port=args.gcs_port, log_path=args.log)
+                       gcs_port=args.gcs_port, gcs_bind=args.gcs_bind, signing_key=key, log_path=args.log)
 
 
 def run(args: argparse.Namespace) -> int:

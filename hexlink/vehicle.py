@@ -104,7 +104,7 @@ from hexlink.mission.items import (
     Waypoint,
     mission_to_waypoints,
 )
-from hexlink.mission.transfer import MissionTransfer, item_to_message
+from hexlink.mission.transfer import MissionTransfer
 from hexlink.params import Params
 from hexlink.signing import is_harmless, is_trusted
 from hexlink.state import VehicleState
@@ -623,24 +623,14 @@ class Vehicle:
         old_home = self._home
         if not self._armed:
             self._set_home(mission.home)
-        # The transfer's only way in is the protocol: play an upload from peer 0/0. Its
-        # requests and ACK are for nobody; a ground station's upload that it cuts off is
-        # told so (OPERATION_CANCELLED, addressed to that station).
-        target = (self.system_id, self.component_id)
-        first_event = len(self._transfer.events)
-        replies = self._transfer.handle(
-            mavlink2.MAVLink_mission_count_message(*target, len(mission.items), 0), self._now)
-        for seq, item in enumerate(mission.items):
-            replies += self._transfer.handle(item_to_message(item, seq, target=target),
-                                             self._now)
-        self._outbox += [r for r in replies if getattr(r, "target_system", 0) != 0]
-        events = self._transfer.events[first_event:]
-        done = any(e[0] in ("committed", "cleared") for e in events)
-        failures = [e for e in events if e[0] == "upload_failed"]
-        self._on_transfer_events(self._now)
-        if not done:
+        # Straight into the store (no degE7 round trip): a file flies exactly its waypoints.
+        # A ground station's upload that this cuts off is told so (OPERATION_CANCELLED).
+        try:
+            self._outbox += self._transfer.replace_mission(mission.items)
+        except MissionError:
             self._set_home(old_home)
-            raise MissionError(failures[-1][2] if failures else "the mission was not accepted")
+            raise
+        self._on_transfer_events(self._now)
 
     def arm(self, now_s: float) -> str | None:
         """Arm; None on success, else the reason it was refused (one sentence)."""

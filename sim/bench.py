@@ -26,7 +26,7 @@ from hexlink.mission.items import MAV_CMD_WAYPOINT_USER_1, Waypoint
 from sim import omni_hex, planar_hex
 from sim.closed_loop import fly_planar
 
-__all__ = ["BENCHMARKS", "add_arguments", "omni_benchmarks", "planar_benchmarks", "run"]
+__all__ = ["BENCHMARKS", "add_arguments", "mission_upload_benchmarks", "omni_benchmarks", "planar_benchmarks", "run"]
 
 # Seed 000 test 4: corners, climbs, descents and heading changes, so every branch runs.
 _TEST4 = [(0, 0, 0, 0), (80, 20, 30, 0.78), (110, 50, 33, -0.52), (40, 90, 15, -0.78),
@@ -149,7 +149,57 @@ def sitl_benchmarks(quick: bool = False) -> dict:
     return {"sitl_lockstep_realtime_factor": round(run.result.realtime_factor, 1)}
 
 
-BENCHMARKS: list[Callable[[bool], dict]] = [planar_benchmarks, omni_benchmarks, sitl_benchmarks]
+def mission_upload_benchmarks(quick: bool = False) -> dict:
+    """1000 MISSION_ITEM_INT over UDP to a served SITL pair (``serve_sitl`` in a thread, the
+    plant in its process), uploaded by the ``hexlink mission upload`` client; items per
+    second of wall time from MISSION_COUNT to the final ACK (quick: 200 items)."""
+    import socket
+    import threading
+
+    from hexlink.gcs_client import GcsClient
+    from hexlink.mission.items import (
+        MAV_CMD_NAV_WAYPOINT,
+        MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        MissionItem,
+    )
+    from hexlink.sitl import SitlOptions, serve_sitl
+
+    count = 200 if quick else 1000
+    lat, lon = 47.397742, 8.545594
+    items = [MissionItem(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL_RELATIVE_ALT, lat + 1e-5 * (i % 100),
+                         lon + 1e-5 * (i // 100), 5.0) for i in range(count)]
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # a free port for the GCS link
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    stop = threading.Event()
+    errors: list[BaseException] = []
+
+    def serve() -> None:
+        try:
+            serve_sitl(PlanarHexParams(), "planar-hex", "path", SitlOptions(lockstep=False, gcs_port=port),
+                       stop.is_set)
+        except BaseException as exc:  # noqa: BLE001 - reported by the caller's thread
+            errors.append(exc)
+
+    server = threading.Thread(target=serve, name="bench-sitl", daemon=True)
+    server.start()
+    try:
+        with GcsClient(("127.0.0.1", port)) as client:
+            client.connect(timeout_s=30.0)
+            t0 = time.perf_counter()
+            client.upload_mission(items)
+            elapsed = time.perf_counter() - t0
+    finally:
+        stop.set()
+        server.join(timeout=10.0)
+    if errors:
+        raise errors[0]
+    return {"mission_upload_items_per_s": round(count / elapsed), "mission_upload_wall_s":
+            round(elapsed, 3)}
+
+
+BENCHMARKS: list[Callable[[bool], dict]] = [planar_benchmarks, omni_benchmarks, sitl_benchmarks,
+                                             mission_upload_benchmarks]
 
 
 def _merge(into: dict, new: dict) -> None:

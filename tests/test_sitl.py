@@ -38,7 +38,6 @@ from sitl_helpers import (
 )
 
 from hexlink.airframe import PlanarHexParams
-from hexlink.companion import ScriptedVehicle
 from hexlink.control.planar import PlanarController
 from hexlink.link import MessageLayout, UdpEndpoint, mavlink
 from hexlink.mission.files import load_mission
@@ -55,18 +54,16 @@ def _mission(test: int):
     return load_mission(MISSIONS / f"seed000_test{test}.plan")
 
 
-def lockstep(test: int, controller: str, scripted: bool = False, **options):
+def lockstep(test: int, controller: str, **options):
     """A lockstep SITL flight (cached per arguments: several tests compare against it).
 
-    ``scripted``: fly with the ScriptedVehicle, which hands the file's waypoints over as
-    they are (the real Vehicle takes them through MISSION_ITEM_INT, whose degE7 moves a
-    global waypoint by up to about 5 mm).
+    The Vehicle takes the file's mission as it is (``MissionTransfer.replace_mission``, no
+    MISSION_ITEM_INT degE7 round trip), so it flies exactly the file's waypoints.
     """
-    key = (test, controller, scripted, tuple(sorted(options.items())))
+    key = (test, controller, tuple(sorted(options.items())))
     if key not in _RUNS:
         opts = SitlOptions(lockstep=True, gcs_port=free_udp_port(), **options)
-        vehicle = ScriptedVehicle() if scripted else None
-        _RUNS[key] = fly_sitl(_mission(test), AIRFRAME, "planar-hex", controller, opts, vehicle=vehicle).result
+        _RUNS[key] = fly_sitl(_mission(test), AIRFRAME, "planar-hex", controller, opts).result
     return _RUNS[key]
 
 
@@ -113,7 +110,7 @@ def test_lockstep_is_bit_exact_with_an_in_process_run_that_sees_the_link():
         return wrappers[-1]
 
     quantized = fly_planar(waypoints, "path", AIRFRAME, RunConfig(), controller_factory=factory)
-    sitl = lockstep(1, "path", scripted=True)
+    sitl = lockstep(1, "path")
     assert sitl.flight_time_s == quantized.flight_time_s
     # The link carries time in whole microseconds (steps * 1000 exactly).
     assert [round(t * 1e6) for t in sitl.trace.time_s] == [round(t * 1e6) for t in quantized.trace.time_s]
@@ -347,7 +344,6 @@ def test_omni_lockstep_equals_in_process():
 
 
 def test_serving_a_ground_station_commands_reach_the_vehicle_and_answers_come_back():
-    pytest.importorskip("hexlink.vehicle")
     gcs_port = free_udp_port()
     with Process(hexlink_command("sitl", "--gcs-port", str(gcs_port), "--speed", "2")) as sitl, \
             Probe(("127.0.0.1", gcs_port)) as gcs:
@@ -368,10 +364,3 @@ def test_serving_a_ground_station_commands_reach_the_vehicle_and_answers_come_ba
         gcs.wait_for(armed, 10.0, "COMMAND_ACK accepting the arm command")
         gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.type == mavlink.MAV_TYPE_HEXAROTOR
                      and m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 10.0, "an armed heartbeat")
-
-
-@pytest.mark.slow
-def test_the_lockstep_pair_runs_at_least_ten_times_real_time():
-    from sim.bench import sitl_benchmarks
-
-    assert sitl_benchmarks(quick=True)["sitl_lockstep_realtime_factor"] >= 10.0

@@ -22,13 +22,13 @@ it answers, so several ground stations can talk to the vehicle at once.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from hexlink.mission.items import GLOBAL_FRAMES, LOCAL_FRAMES, MissionItem
+from hexlink.mission.items import GLOBAL_FRAMES, LOCAL_FRAMES, MissionError, MissionItem
 from hexlink.mission.validate import ItemProblem, validate_item
 
 __all__ = [
@@ -284,6 +284,31 @@ class MissionTransfer:
         if handler is None or not self._addressed_to_us(msg):
             return []
         return handler(msg, _Peer(msg.get_srcSystem(), msg.get_srcComponent()), now_s)
+
+    def replace_mission(self, items: Sequence[MissionItem]) -> list[mavlink2.MAVLink_message]:
+        """Commit ``items`` exactly as given: the runner's own mission (a file flown at start-up).
+
+        Validated as an upload is, but without the MISSION_ITEM_INT round trip, whose degE7
+        would move a global waypoint by up to about 5 mm: a file flown here flies the very
+        waypoints ``hexsim run`` flies. An upload under way is cut off (its peer gets
+        OPERATION_CANCELLED, returned here). Raises :class:`MissionError` and keeps the
+        committed mission if an item is refused or the mission is over capacity.
+        """
+        items = tuple(items)
+        if len(items) > self.capacity:
+            raise MissionError(f"mission of {len(items)} items refused: hexlink holds at most {self.capacity}")
+        for seq, item in enumerate(items):
+            problem = _item_problem(item, seq)
+            if problem is not None:
+                raise MissionError(problem.message)
+        replies = self._supersede(_Peer(0, 0), "the vehicle's own mission")
+        if not items:
+            self._clear()
+            return replies
+        self._mission = items
+        self._current_seq = 0
+        self.events.append(("committed", len(items)))
+        return replies
 
     def tick(self, now_s: float) -> list[mavlink2.MAVLink_message]:
         """Repeat an unanswered item request, or give the upload up after ``max_retries``.

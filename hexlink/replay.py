@@ -1,0 +1,336 @@
+"""``hexlink replay``: fly a recorded flight's plant states through the controller again and
+compare its outputs with the ones recorded (determinism and regression, DESIGN.md section 8).
+
+The log must be a hexlink flight log (:mod:`hexlink.log_preamble`): its preamble says which
+airframe, control law, rate and gains were flown, and its plan markers say what each
+controller was rebuilt from. The replay then does what the companion did, in file order:
+
+* every ODOMETRY becomes a :class:`~hexlink.state.VehicleState` by the companion's own
+  conversion (:func:`hexlink.companion.state_from_odometry` over the wire-order fields);
+* every HIL_ACTUATOR_CONTROLS answering a new state time is one controller step on that
+  state, after the markers logged since the previous step are applied: a plan marker
+  rebuilds the controller (:func:`hexlink.companion.make_controller`, with the gains in
+  force) and its memory; a gains marker swaps the gains, keeping route and memory
+  (:func:`hexlink.companion.with_params`). A re-sent state's re-sent answer (same
+  ``time_usec``) is not a step;
+* the step's thrusts are normalised as the companion sends them (thrust / thrust_max,
+  clipped to the plant's range, NaN -> 0, rounded to float32) and compared with the
+  recorded ``controls[0..5]``; without a controller (before the first plan, disarmed,
+  idle) the expected controls are zeros.
+
+Usage from a test::
+
+    from hexlink.tlog import replay
+    r = replay("flight.tlog")
+    assert r.max_abs_control_diff < 1e-6
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import struct
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from hexlink.airframe import Airframe, AirframeError, load_airframe
+from hexlink.cli_support import UserError
+from hexlink.companion import make_controller, state_from_odometry, with_params
+from hexlink.link import MessageLayout, mavlink
+from hexlink.log_preamble import (
+    GainsMarker,
+    LogDecoder,
+    LogSetup,
+    PlanMarker,
+    PreambleEnd,
+    parse_preamble,
+)
+from hexlink.state import VehicleState
+from hexlink.tlog import LogRecord, TlogError, read_tlog
+
+__all__ = [
+    "DEFAULT_TOLERANCE",
+    "Divergence",
+    "ReplayError",
+    "ReplayResult",
+    "add_arguments",
+    "normalized_controls",
+    "replay",
+    "run",
+]
+
+DEFAULT_TOLERANCE = 1e-6
+_MOTORS = 6
+_ODOMETRY = MessageLayout(mavlink.MAVLink_odometry_message)
+_F32 = struct.Struct("<f")
+_PLANT_TYPES = ("ODOMETRY", "HIL_ACTUATOR_CONTROLS")
+
+
+class ReplayError(TlogError):
+    """A hexlink log that cannot be replayed; one sentence naming the file."""
+
+
+@dataclass(frozen=True)
+class Divergence:
+    """The first control that differs by more than the tolerance.
+
+    Attributes
+    ----------
+    time_s : float, plant time of the state (s).
+    motor : int, 1..6 (``controls[motor - 1]``).
+    recorded, replayed : float, thrust / thrust_max as logged and as replayed (float32).
+    """
+
+    time_s: float
+    motor: int
+    recorded: float
+    replayed: float
+
+    def as_dict(self) -> dict:
+        return {"time_s": self.time_s, "motor": self.motor,
+                "recorded": _json_float(self.recorded), "replayed": _json_float(self.replayed)}
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    """How a replay went.
+
+    Attributes
+    ----------
+    steps : int, controller steps replayed (distinct answered state times).
+    max_abs_control_diff : float, largest |recorded - replayed| over every step and motor
+        (thrust fractions; 0.0 for a bit-identical replay, inf if a value was not finite).
+    first_divergence : Divergence or None (every difference within the tolerance).
+    """
+
+    steps: int
+    max_abs_control_diff: float
+    first_divergence: Divergence | None
+
+    @property
+    def diverged(self) -> bool:
+        return self.first_divergence is not None
+
+    def as_dict(self) -> dict:
+        """The JSON object ``hexlink replay --json`` prints."""
+        return {
+            "steps": self.steps,
+            "max_abs_control_diff": _json_float(self.max_abs_control_diff),
+            "first_divergence": (None if self.first_divergence is None
+                                 else self.first_divergence.as_dict()),
+        }
+
+
+def _json_float(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+def _float32(value: float) -> float:
+    return _F32.unpack(_F32.pack(value))[0]
+
+
+def normalized_controls(thrusts_n: Sequence[float], airframe: Airframe) -> list[float]:
+    """``controls[0..5]`` as the companion puts them on the wire: thrust / thrust_max,
+    within [thrust_min / thrust_max, 1] (NaN -> 0), rounded to float32."""
+    k = airframe.thrust_max_n
+    lo = airframe.thrust_min_n / k
+    out = []
+    for t in thrusts_n:
+        c = t / k
+        c = c if lo <= c <= 1.0 else (1.0 if c > 1.0 else lo if c < lo else 0.0)
+        out.append(_float32(c))
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# The replay
+
+
+class _Replayer:
+    """The companion's control steps over a log's records, and the comparison."""
+
+    def __init__(self, name: str, tolerance: float):
+        self.name = name
+        self.tolerance = tolerance
+        self.decoder = LogDecoder()
+        self.setup: LogSetup | None = None
+        self.airframe: Airframe | None = None
+        self.controller = None
+        self.memory = None
+        self.pending: list = []  # markers logged since the last step
+        self.state: tuple[int, VehicleState] | None = None  # latest (time_us, state)
+        self.answered_us: int | None = None
+        self.steps = 0
+        self.max_diff = 0.0
+        self.divergence: Divergence | None = None
+        self._airframes: dict[str, Airframe] = {}
+
+    def feed(self, msg) -> None:
+        kind = msg.get_type()
+        if kind == "ODOMETRY":
+            self._on_state(msg)
+        elif kind == "HIL_ACTUATOR_CONTROLS":
+            self._on_answer(msg)
+        else:
+            self.pending += self.decoder.feed(msg)
+
+    def _on_state(self, msg) -> None:
+        fields = _ODOMETRY.unpack(bytes(msg.get_msgbuf()))
+        state = state_from_odometry(fields)
+        if state is not None:  # the companion neither steps nor answers a non-finite state
+            self.state = (fields[0], state)
+
+    def _on_answer(self, msg) -> None:
+        time_us = msg.time_usec
+        if time_us == self.answered_us:
+            return  # the same answer re-sent to a re-sent state: not a step
+        if self.state is None or self.state[0] != time_us:
+            raise ReplayError(f"{self.name} has controls for t = {time_us / 1e6:.6f} s but no "
+                              "plant state at that time before them; replay needs both")
+        state = self.state[1]
+        self._apply_markers(state)
+        self._compare(state, [float(c) for c in msg.controls[:_MOTORS]])
+        self.answered_us = time_us
+
+    # -- markers -------------------------------------------------------------------------
+
+    def _apply_markers(self, state: VehicleState) -> None:
+        for event in self.pending:
+            if isinstance(event, PreambleEnd):
+                self._use_setup(event.setup)
+            elif isinstance(event, PlanMarker):
+                self._rebuild(event, state)
+            elif isinstance(event, GainsMarker) and self.controller is not None:
+                self.controller = with_params(self.controller, event.setup.params)
+        self.pending.clear()
+
+    def _use_setup(self, setup: LogSetup) -> None:
+        self.setup = setup
+        self.airframe = self._airframe(setup.airframe)
+
+    def _airframe(self, name: str) -> Airframe:
+        if name not in self._airframes:
+            try:
+                self._airframes[name] = load_airframe(name)
+            except AirframeError as exc:
+                raise ReplayError(f"{self.name} was flown with airframe {name!r}, which cannot be "
+                                  f"loaded here: {exc}") from None
+        return self._airframes[name]
+
+    def _rebuild(self, marker: PlanMarker, state: VehicleState) -> None:
+        """What the companion's ``_rebuild`` did: a new route and memory, or no controller."""
+        setup = marker.setup or self.setup
+        if setup is None:
+            raise ReplayError(f"{self.name} has a plan marker before its preamble")
+        if not marker.armed or marker.kind == "idle":
+            self.controller = self.memory = None
+            return
+        airframe = self.airframe = self._airframe(setup.airframe)
+        try:
+            self.controller = make_controller(airframe, setup.controller, marker.start_ned_m,
+                                              marker.waypoints, setup.control_period_s,
+                                              setup.params)
+        except ValueError as exc:
+            raise ReplayError(f"{self.name}: the controller of plan epoch {marker.epoch} cannot be "
+                              f"rebuilt: {exc}") from None
+        self.memory = self.controller.initial_memory(state)
+
+    # -- the step ------------------------------------------------------------------------
+
+    def _compare(self, state: VehicleState, recorded: list[float]) -> None:
+        if self.controller is None:
+            replayed = [0.0] * _MOTORS
+        else:
+            thrusts, self.memory, _ = self.controller.step(state, self.memory)
+            replayed = normalized_controls(thrusts, self.airframe)
+        self.steps += 1
+        diffs = [abs(r - p) if math.isfinite(r) else math.inf for r, p in zip(recorded, replayed)]
+        worst = max(range(_MOTORS), key=diffs.__getitem__)
+        self.max_diff = max(self.max_diff, diffs[worst])
+        if self.divergence is None and diffs[worst] > self.tolerance:
+            self.divergence = Divergence(state.time_s, worst + 1, recorded[worst], replayed[worst])
+
+    def result(self) -> ReplayResult:
+        return ReplayResult(self.steps, self.max_diff, self.divergence)
+
+
+def _read_records(path: Path) -> list[LogRecord]:
+    """Every record replay reads; a damaged log is refused (a lost record would show up as
+    a divergence that is not the controller's)."""
+    reader = read_tlog(path, types=_PLANT_TYPES + LogDecoder.message_types)
+    records = list(reader)
+    if reader.truncated_at is not None:
+        raise ReplayError(f"{path} is truncated at byte {reader.truncated_at} (a cut-off log), "
+                          "and replay needs every record of the flight")
+    if reader.skipped_bytes or reader.bad_crc:
+        damage = f"{reader.bad_crc} bad checksums, {reader.skipped_bytes} bytes skipped"
+        raise ReplayError(f"{path} is damaged ({damage}), and replay needs every record of "
+                          "the flight")
+    return records
+
+
+def replay(path: str | Path, *, tolerance: float = DEFAULT_TOLERANCE) -> ReplayResult:
+    """Replay the hexlink flight log at ``path`` (module docstring) and compare.
+
+    Parameters
+    ----------
+    path : the ``.tlog``.
+    tolerance : float, largest |recorded - replayed| thrust fraction that is not a
+        divergence (default 1e-6; float32 resolution near 1 is 6e-8).
+
+    Raises
+    ------
+    TlogError
+        The file is missing, not a telemetry log, truncated or damaged.
+    NotAHexlinkLog
+        The log has no hexlink preamble (another autopilot's, or an old companion's).
+    ReplayError
+        The log cannot be replayed (an unknown airframe, an answer without its state).
+    """
+    if not (math.isfinite(tolerance) and tolerance >= 0.0):
+        raise ValueError(f"the tolerance must be a finite number >= 0, not {tolerance!r}")
+    path = Path(path)
+    records = _read_records(path)
+    parse_preamble(records, name=str(path))  # says "not a hexlink flight log" in one sentence
+    replayer = _Replayer(str(path), tolerance)
+    for _, msg in records:
+        replayer.feed(msg)
+    return replayer.result()
+
+
+# --------------------------------------------------------------------------------------
+# Command line
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``hexlink replay``."""
+    parser.add_argument("log", type=Path, help="hexlink flight log (.tlog) to replay")
+    parser.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    parser.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE, metavar="X",
+                        help="largest control difference (thrust fraction) that is not a "
+                             f"divergence (default {DEFAULT_TOLERANCE:g})")
+
+
+def _summary(path: Path, result: ReplayResult, tolerance: float) -> str:
+    head = (f"{path}: {result.steps} steps replayed, max control difference "
+            f"{result.max_abs_control_diff:.3g} (tolerance {tolerance:g})")
+    d = result.first_divergence
+    if d is None:
+        return head + ": the controller reproduces the log"
+    return (head + f": diverged at t = {d.time_s:.3f} s, motor {d.motor}: "
+            f"recorded {d.recorded:.7g}, replayed {d.replayed:.7g}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``hexlink replay LOG [--json] [--tolerance X]``: 0 reproduced, 1 diverged."""
+    if not (math.isfinite(args.tolerance) and args.tolerance >= 0.0):
+        raise UserError(f"--tolerance must be a number >= 0, not {args.tolerance:g}")
+    result = replay(args.log, tolerance=args.tolerance)
+    if args.json:
+        print(json.dumps(result.as_dict()))
+    else:
+        print(_summary(args.log, result, args.tolerance), file=sys.stdout)
+    return 1 if result.diverged else 0
