@@ -76,14 +76,19 @@ from hexlink.vehicle import Vehicle
 __all__ = [
     "OMNI_CONTROLLER_NAMES",
     "Companion",
+    "ControlStep",
     "StepRecord",
     "add_arguments",
     "check_controller",
+    "control_step",
     "default_controller",
     "freeze_startup_objects",
     "make_controller",
     "make_vehicle",
+    "normalized_controls",
     "run",
+    "state_from_odometry",
+    "with_params",
 ]
 
 OMNI_CONTROLLER_NAMES = ("lyapunov", "lyapunov-di")
@@ -226,6 +231,41 @@ def _rotate(q, v):
     return (v[0] + w * cx + y * cz - z * cy, v[1] + w * cy + z * cx - x * cz, v[2] + w * cz + x * cy - y * cx)
 
 
+class ControlStep(NamedTuple):
+    """One control step of a plan (:func:`control_step`)."""
+
+    thrusts_n: list[float]
+    memory: object
+    info: object
+    progress: FlightProgress | None
+    flying: bool
+
+
+def control_step(controller, memory, plan: FlightPlan, state: VehicleState) -> ControlStep:
+    """Run the controller on ``state`` if ``plan`` flies (armed, not idle), else zero thrust.
+
+    The one definition of a step that the companion, the golden-log recorder and replay share.
+    """
+    if not (plan.armed and plan.kind != PlanKind.IDLE and controller is not None):
+        return ControlStep([0.0] * 6, memory, None, None, False)
+    thrusts, memory, info = controller.step(state, memory)
+    done = bool(info.done)
+    reached = len(plan.waypoints) if done else max(0, info.target_index - 1)
+    return ControlStep(thrusts, memory, info, FlightProgress(plan.epoch, reached, done), True)
+
+
+def normalized_controls(thrusts_n: Sequence[float], airframe: Airframe) -> list[float]:
+    """HIL_ACTUATOR_CONTROLS ``controls[0..5]``: thrust / thrust_max per motor, within the
+    plant's range [thrust_min / thrust_max, 1]; NaN becomes 0."""
+    k = airframe.thrust_max_n
+    lo = airframe.thrust_min_n / k
+    out = []
+    for t in thrusts_n:
+        c = t / k
+        out.append(c if lo <= c <= 1.0 else (1.0 if c > 1.0 else lo if c < lo else 0.0))
+    return out
+
+
 class Companion:
     """The companion's loop over two links (see the module docstring for the rules).
 
@@ -277,8 +317,6 @@ class Companion:
         self.on_state = on_state
         self.on_step = on_step
         self._wall = wall_clock
-        self._thrust_max = airframe.thrust_max_n
-        self._control_min = airframe.thrust_min_n / airframe.thrust_max_n
         # Controller for the plan epoch it was built for.
         self.controller = None
         self._memory = None
@@ -422,17 +460,8 @@ class Companion:
                 self.controller = with_params(self.controller, params)
                 self._log_messages(params_marker_messages(params))
                 self._preamble_key = None
-        flying = plan.armed and plan.kind != PlanKind.IDLE and self.controller is not None
-        info = progress = None
-        if flying:
-            thrusts, self._memory, info = self.controller.step(state, self._memory)
-            done = bool(info.done)
-            reached = len(plan.waypoints) if done else max(0, info.target_index - 1)
-            progress = FlightProgress(plan.epoch, reached, done)
-            controls = self._normalized(thrusts)
-        else:
-            thrusts = [0.0] * 6
-            controls = _ZERO_CONTROLS
+        thrusts, self._memory, info, progress, flying = control_step(self.controller, self._memory, plan, state)
+        controls = normalized_controls(thrusts, self.airframe) + list(_ZERO_CONTROLS[:10]) if flying else _ZERO_CONTROLS
         self._answer = self.plant_link.pack_fast(
             _CONTROLS_LAYOUT, time_us, _LOCKSTEP, *controls, _ARMED if flying else 0)
         self._answered_us = time_us
@@ -481,16 +510,6 @@ class Companion:
     def _params(self) -> Params | None:
         # A VehicleProtocol need not have parameters (test doubles); Vehicle always does.
         return getattr(self.vehicle, "params", None)
-
-    def _normalized(self, thrusts_n: Sequence[float]) -> list[float]:
-        """Thrust / thrust_max per motor, within the plant's range (NaN -> 0), then zeros."""
-        lo, k = self._control_min, self._thrust_max
-        out = []
-        for t in thrusts_n:
-            c = t / k
-            out.append(c if lo <= c <= 1.0 else (1.0 if c > 1.0 else lo if c < lo else 0.0))
-        out += _ZERO_CONTROLS[:10]
-        return out
 
     def _send_plant(self, data: bytes) -> None:
         self.plant_link.send_bytes(data, self.plant_address)

@@ -133,16 +133,11 @@ def _float32(value: float) -> float:
 
 
 def normalized_controls(thrusts_n: Sequence[float], airframe: Airframe) -> list[float]:
-    """``controls[0..5]`` as the companion puts them on the wire: thrust / thrust_max,
-    within [thrust_min / thrust_max, 1] (NaN -> 0), rounded to float32."""
-    k = airframe.thrust_max_n
-    lo = airframe.thrust_min_n / k
-    out = []
-    for t in thrusts_n:
-        c = t / k
-        c = c if lo <= c <= 1.0 else (1.0 if c > 1.0 else lo if c < lo else 0.0)
-        out.append(_float32(c))
-    return out
+    """``controls[0..5]`` exactly as the companion puts them on the wire: its
+    :func:`hexlink.companion.normalized_controls`, rounded to float32 as MAVLink carries them."""
+    from hexlink.companion import normalized_controls as companion_controls
+
+    return [_float32(c) for c in companion_controls(thrusts_n, airframe)]
 
 
 # --------------------------------------------------------------------------------------

@@ -13,6 +13,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 from hexlink.airframe import AirframeError, OmniHexParams, PlanarHexParams, load_airframe
 from hexlink.cli_support import UserError
@@ -128,6 +129,10 @@ def run_mission(args: argparse.Namespace) -> tuple[RunResult, str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.plot:
+        folder = Path(args.plot).resolve().parent
+        if not folder.is_dir():  # say so before the flight, not after it
+            raise UserError(f"cannot write the plot {args.plot}: folder {folder} does not exist")
     result, controller = run_mission(args)
     if args.plot:
         from sim.plots import plot_run

@@ -52,8 +52,14 @@ from pathlib import Path
 import numpy as np
 
 from hexlink.airframe import Airframe, OmniHexParams, load_airframe
-from hexlink.companion import make_controller, state_from_odometry, with_params
-from hexlink.flight_plan import FlightPlan, FlightProgress, PlanKind
+from hexlink.companion import (
+    control_step,
+    make_controller,
+    normalized_controls,
+    state_from_odometry,
+    with_params,
+)
+from hexlink.flight_plan import FlightPlan, PlanKind
 from hexlink.geometry import ned_to_geodetic
 from hexlink.link import MessageLayout, Packet, frame_size, mavlink
 from hexlink.log_preamble import params_marker_messages, plan_marker_messages, preamble_messages
@@ -266,17 +272,8 @@ class _RecordingCompanion:
             self.rebuild(plan, state)
         elif self.params.version != self.built_params_version:
             self.regain()
-        flying = plan.armed and plan.kind != PlanKind.IDLE and self.controller is not None
-        progress = info = None
-        if flying:
-            thrusts, self.memory, info = self.controller.step(state, self.memory)
-            done = bool(info.done)
-            reached = len(plan.waypoints) if done else max(0, info.target_index - 1)
-            progress = FlightProgress(plan.epoch, reached, done)
-            controls = self.normalized(thrusts)
-        else:
-            thrusts = [0.0] * 6
-            controls = _ZERO_CONTROLS
+        thrusts, self.memory, info, progress, flying = control_step(self.controller, self.memory, plan, state)
+        controls = normalized_controls(thrusts, self.airframe) + list(_ZERO_CONTROLS[:10]) if flying else _ZERO_CONTROLS
         self.answer = _CONTROLS.pack(self.mav.seq, 1, 1, time_us, _LOCKSTEP, *controls,
                                      _ARMED if flying else 0)
         self.mav.seq = (self.mav.seq + 1) & 0xFF
@@ -326,16 +323,6 @@ class _RecordingCompanion:
     def _preamble_key(self) -> tuple:
         # repr, not ==: mission items hold NaN params, and NaN != NaN.
         return (self.params.version, repr(self.vehicle.mission), tuple(self.vehicle.home))
-
-    def normalized(self, thrusts_n: Sequence[float]) -> list[float]:
-        """A copy of ``Companion._normalized``: thrust / thrust_max in range (NaN -> 0)."""
-        lo, k = self._control_min, self._thrust_max
-        out = []
-        for t in thrusts_n:
-            c = t / k
-            out.append(c if lo <= c <= 1.0 else (1.0 if c > 1.0 else lo if c < lo else 0.0))
-        out += _ZERO_CONTROLS[:10]
-        return out
 
 
 def _split(datagram: bytes) -> list[bytes]:

@@ -64,6 +64,7 @@ def wp(lat, lon, alt, command=16):
         (lambda t: ["run", write(t, "bad.plan", "{not json")], ["bad.plan"]),
         (lambda t: ["run", TEST1, "--airframe", "quadcopter"], ["quadcopter"]),
         (lambda t: ["run", TEST1, "--controller", "pid"], ["pid"]),
+        (lambda t: ["run", TEST1, "--plot", str(t / "no" / "such" / "x.png")], ["folder"]),
         (lambda t: ["run", write(t, "one.plan", plan([wp(55.8, 37.5, 10)]))], ["one.plan", "two"]),
         (lambda t: ["run", write(t, "nan.plan", plan([wp(55.8, 37.5, 0), wp(55.8001, 37.5, None)]))],
          ["altitude"]),

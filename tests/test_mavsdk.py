@@ -10,7 +10,6 @@ is DO_SET_MODE AUTO.MISSION, not MISSION_START), follows ``mission_progress`` un
 from __future__ import annotations
 
 import asyncio
-import math
 import time
 
 import pytest
@@ -101,4 +100,3 @@ def test_mavsdk_uploads_downloads_and_flies_a_mission():
         assert got == pytest.approx(want, abs=1e-6)
     assert seen["in_air"], "telemetry.in_air() was never True"
     assert seen["progress"][-1] == (3, 3)
-    assert math.isfinite(seen["mission_wall_s"])

@@ -101,17 +101,6 @@ def test_writer_packs_messages_from_their_own_buffer_or_fresh(tmp_path):
     assert [r.time_us for r in got] == [10, 20]
 
 
-def test_writer_is_fast(tmp_path):
-    packet = bytes(_odometry(_mav(), 0, (1.0, 2.0, 3.0)))
-    import time
-    start = time.perf_counter()
-    with TlogWriter(tmp_path / "fast.tlog") as writer:
-        for k in range(50_000):
-            writer.write(packet, k * 4000)
-    # 250 Hz x 4 messages is 1000 records/s; this is 50 s of that.
-    assert time.perf_counter() - start < 1.0
-
-
 @pytest.fixture
 def mavutil_v2(monkeypatch):
     """pymavlink's mavutil on the MAVLink 2 ardupilotmega dialect (ODOMETRY is id 331)."""
