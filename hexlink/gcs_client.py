@@ -1,6 +1,6 @@
 """A small MAVLink ground-station client for the ``hexlink`` command-line tools.
 
-:class:`GcsClient` is one UDP socket (like pymavlink's ``udpout:``: it sends to the vehicle's
+:class:`GcsClient` is one UDP endpoint (like pymavlink's ``udpout:``: it sends to the vehicle's
 address from an ephemeral port and the vehicle answers that port) and a pymavlink packer and
 parser, as system 255, component 190 (QGroundControl's ids). Each datagram is parsed on
 its own, so a bad packet never leaves the parser out of step.
@@ -15,7 +15,6 @@ When the vehicle stays silent the operation ends in :class:`GcsTimeout`, a
 
 from __future__ import annotations
 
-import socket
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
@@ -24,6 +23,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink.cli_support import UserError
+from hexlink.link import DEFAULT_HOST, UdpEndpoint
 from hexlink.mission.items import MissionItem
 from hexlink.mission.transfer import item_from_message, item_to_message
 from hexlink.signing import SigningMAVLink, new_mavlink
@@ -44,7 +44,6 @@ _TRANSFER_TIMEOUT_S = 0.5
 _TRANSFER_ATTEMPTS = 5
 _UPLOAD_STEP_S = 3.0  # the vehicle re-requests an item every second
 _REASON_WAIT_S = 0.3  # a refusal's STATUSTEXT follows its COMMAND_ACK
-_MAX_DATAGRAM = 65535
 
 # INT frames back to their float twins, for files (which carry degrees as floats).
 _FILE_FRAME = {5: 0, 6: 3, 11: 10}
@@ -111,17 +110,18 @@ class GcsClient:
         self._mav = new_mavlink(system_id, component_id, signing_key, unix_time_s=time.time())
         self._pending: deque = deque()
         self._heard = False  # a HEARTBEAT came: the vehicle is there
-        try:
-            self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        except OSError as exc:  # pragma: no cover - no sockets at all
-            raise UserError(f"cannot open a UDP socket ({exc.strerror or exc})") from None
+        # The socket is the link layer's (hexlink.link owns every socket of the companion
+        # side); the client keeps its own packer and parser for its signing state. A vehicle
+        # on this machine is reached from 127.0.0.1, any other from every interface.
+        local = address[0] in ("127.0.0.1", "localhost") or address[0].startswith("127.")
+        self._link = UdpEndpoint((DEFAULT_HOST if local else "0.0.0.0", 0))
 
     @property
     def where(self) -> str:
         return f"{self.address[0]}:{self.address[1]}"
 
     def close(self) -> None:
-        self._sock.close()
+        self._link.close()
 
     def __enter__(self) -> GcsClient:  # noqa: PYI034 - typing.Self needs Python 3.11
         return self
@@ -135,10 +135,9 @@ class GcsClient:
         """Pack ``msg`` with our ids (signed if a key was given) and send it."""
         data = msg.pack(self._mav)
         self._mav.seq = (self._mav.seq + 1) % 256
-        try:
-            self._sock.sendto(data, self.address)
-        except OSError as exc:
-            raise UserError(f"cannot send to {self.where} ({exc.strerror or exc})") from None
+        if not self._link.send_bytes(data, self.address):
+            # Refused by the OS (no route, bad address): no answer will come.
+            raise UserError(f"cannot send to {self.where}")
 
     def _decode(self, data: bytes) -> list:
         parser = SigningMAVLink(None)
@@ -152,16 +151,10 @@ class GcsClient:
 
     def _receive(self, timeout_s: float) -> None:
         """Wait up to ``timeout_s`` for one datagram and queue the vehicle's messages."""
-        self._sock.settimeout(max(timeout_s, 1e-3))
-        try:
-            data, _ = self._sock.recvfrom(_MAX_DATAGRAM)
-        except (TimeoutError, BlockingIOError):
+        got = self._link.receive_datagram(max(timeout_s, 1e-3))
+        if got is None:
             return
-        except ConnectionRefusedError:
-            return  # ICMP port unreachable from an earlier send: nobody listens yet
-        except OSError as exc:
-            raise UserError(f"cannot receive from {self.where} ({exc.strerror or exc})") from None
-        for msg in self._decode(data):
+        for msg in self._decode(got[0]):
             if msg.get_srcSystem() != self.target[0]:
                 continue
             if msg.get_type() == "STATUSTEXT":

@@ -325,6 +325,24 @@ class UdpEndpoint:
             return [], ("", 0)  # an ICMP error for an earlier send: nothing to read
         return self.parse(data, address[:2]), address[:2]
 
+    def receive_datagram(self, timeout_s: float) -> tuple[bytes, Address] | None:
+        """The next datagram, unparsed, and its source within ``timeout_s``, or None.
+
+        For clients that keep their own parser state (hexlink.gcs_client's signing streams).
+        """
+        for _ in range(2):
+            try:
+                data, address = self._sock.recvfrom(_MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                # Nothing waiting (or only an ICMP error for an earlier send): wait once.
+                if not self.wait(timeout_s):
+                    return None
+                timeout_s = 0.0
+                continue
+            self.counters.datagrams_in += 1
+            return data, address[:2]
+        return None
+
     def receive(self, timeout_s: float) -> tuple[list[Packet], Address] | None:
         """Wait up to ``timeout_s`` for a datagram; its packets and source, or None."""
         got = self.receive_nowait()
