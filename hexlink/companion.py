@@ -100,6 +100,9 @@ _SILENT_OBSERVE_S = 0.1
 _MAX_BACKLOG = 5  # real time: states queued beyond this many are logged, not stepped
 _TICK_US = 20_000  # vehicle.tick at 50 Hz of companion clock
 _ZERO_CONTROLS = (0.0,) * 16
+# A flood of datagrams must not starve the timers (heartbeats, silence): the rest waits for
+# the next pass of the loop.
+_MAX_DATAGRAMS_PER_PASS = 256
 _ODOMETRY_LAYOUT = MessageLayout(mavlink.MAVLink_odometry_message)
 _CONTROLS_LAYOUT = MessageLayout(mavlink.MAVLink_hil_actuator_controls_message)
 
@@ -389,7 +392,7 @@ class Companion:
         step (the controllers are fixed-rate: a state skipped is a period they never see,
         which stretches their time), up to the last ``_MAX_BACKLOG`` when far behind."""
         datagrams: list[tuple[list[bytes], tuple | None]] = []
-        while True:
+        for _ in range(_MAX_DATAGRAMS_PER_PASS):
             got = self.plant_link.receive_nowait()
             if got is None:
                 break
@@ -520,7 +523,7 @@ class Companion:
 
     def _drain_gcs(self) -> None:
         link = self.gcs_link
-        while True:
+        for _ in range(_MAX_DATAGRAMS_PER_PASS):
             got = link.receive_nowait()
             if got is None:
                 return
@@ -627,6 +630,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--controller", default=None,
                         help="lelkov or path (planar-hex; default path), lyapunov or lyapunov-di "
                              "(omni-hex; default lyapunov)")
+    parser.add_argument("--gcs-bind", default=DEFAULT_HOST, metavar="HOST",
+                        help="address the GCS port listens on (default: %(default)s; 0.0.0.0 for "
+                             "ground stations on other machines)")
+    parser.add_argument("--signing-key", metavar="FILE",
+                        help="MAVLink 2 signing: a file holding the passphrase (key = its SHA-256, as "
+                             "MAVProxy's); everything sent is signed, unsigned changing messages are refused")
     parser.add_argument("--log", metavar="FILE.tlog", help="record both links to FILE.tlog")
     parser.add_argument("--mission", metavar="FILE",
                         help="fly FILE (.plan or QGC WPL 110) as soon as the plant answers, "
@@ -678,11 +687,17 @@ def run(args: argparse.Namespace) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         with contextlib.ExitStack() as stack:
-            gcs = stack.enter_context(open_gcs_link(args.gcs_port))
+            key = None
+            if args.signing_key:
+                from hexlink.signing import load_signing_key
+
+                key = load_signing_key(args.signing_key)
+            gcs = stack.enter_context(open_gcs_link(args.gcs_port, key, args.gcs_bind))
             plant = stack.enter_context(open_plant_link())
             # Opened once both ports are ours: a port in use leaves no empty log behind.
             log = stack.enter_context(TlogWriter(args.log)) if args.log else None
-            vehicle = make_vehicle(airframe, None if mission is None else mission.home)
+            vehicle = make_vehicle(airframe, None if mission is None else mission.home,
+                                   require_signing=key is not None)
             starter = _MissionStarter(vehicle, mission) if mission is not None else None
             companion = Companion(vehicle, airframe, controller, airframe_name=args.airframe, plant_link=plant, plant_address=plant_address,
                                   gcs_link=gcs, log=log, on_state=starter)

@@ -453,6 +453,9 @@ def _flat_earth(home: tuple[float, float, float]) -> Callable[[float, float, flo
     return geo
 
 
+_MAX_DATAGRAMS_PER_PASS = 256  # per pass of serve(): the rest waits for the next one
+
+
 def serve(
     server: PlantServer,
     endpoint: UdpEndpoint,
@@ -481,7 +484,7 @@ def serve(
         timeout = min(server.next_wakeup(now) - now, 0.1)
         if timeout > 0.0:
             endpoint.wait(timeout)
-        while True:
+        for _ in range(_MAX_DATAGRAMS_PER_PASS):  # a flood must not starve the clock
             got = endpoint.receive_nowait()
             if got is None:
                 break
