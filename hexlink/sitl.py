@@ -317,12 +317,11 @@ class _MissionRun:
         trace.thrusts_n.append(record.thrusts_n)
         trace.target_index.append(info.target_index)
         if self.flight.omni:
-            trace.quaternion.append(s.quaternion)
-            trace.goal_position_ned_m.append(info.goal_position_ned_m)
-            trace.goal_quaternion.append(info.goal_quaternion)
-            trace.force_body_n.append(info.force_body_n)
-            trace.torque_body_nm.append(info.torque_body_nm)
-            trace.allocation_scale.append(info.allocation_scale)
+            from sim.closed_loop import (
+                record_omni_extras,  # lazy: hexlink never imports sim at import
+            )
+
+            record_omni_extras(trace, s, info)
 
     def _finish(self, status: str, reason: str) -> None:
         f = self.flight

@@ -249,6 +249,16 @@ def _fly(
     return _LoopOutcome(status, reason, trace, thrust_lo, thrust_hi, last_index, first_motion_t, done_t, t, wall)
 
 
+def record_omni_extras(trace: Trace, state: VehicleState, info) -> None:
+    """Append the omni-only trace fields of one control step (also used by hexlink sitl)."""
+    trace.quaternion.append(state.quaternion)
+    trace.goal_position_ned_m.append(info.goal_position_ned_m)
+    trace.goal_quaternion.append(info.goal_quaternion)
+    trace.force_body_n.append(info.force_body_n)
+    trace.torque_body_nm.append(info.torque_body_nm)
+    trace.allocation_scale.append(info.allocation_scale)
+
+
 def _scaled_plant(model, config: RunConfig):
     """The plant's truth: the model with mass and inertia scaled (model mismatch)."""
     return replace(
@@ -392,12 +402,7 @@ def fly_omni(
 
     def record(trace: Trace, x, state, info) -> None:
         trace.euler_rad.append(quat_to_euler(state.quaternion))
-        trace.quaternion.append(state.quaternion)
-        trace.goal_position_ned_m.append(info.goal_position_ned_m)
-        trace.goal_quaternion.append(info.goal_quaternion)
-        trace.force_body_n.append(info.force_body_n)
-        trace.torque_body_nm.append(info.torque_body_nm)
-        trace.allocation_scale.append(info.allocation_scale)
+        record_omni_extras(trace, state, info)
 
     def moved(x) -> bool:
         turned = abs(x[6] - start[6]) + abs(x[7] - start[7]) + abs(x[8] - start[8]) + abs(x[9] - start[9])

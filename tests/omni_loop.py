@@ -111,3 +111,15 @@ def fly(
     trace.x.append(x)
     trace.command.append(command_at(schedule, steps * PHYSICS_DT))
     return trace
+
+
+def load_seed001_generator():
+    """missions/make_seed001.py as a module (it is a script, not part of the package)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "missions" / "make_seed001.py"
+    spec = importlib.util.spec_from_file_location("make_seed001", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

@@ -5,13 +5,11 @@ disturbance-estimating variant under model mismatch."""
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
-from omni_loop import fly, make_controller
+from omni_loop import fly, load_seed001_generator, make_controller
 
 from hexlink.airframe import load_airframe
 from hexlink.control.lyapunov import (
@@ -38,18 +36,10 @@ from sim.omni_hex import derivative, initial_state, to_vehicle_state
 PARAMS = load_airframe("omni-hex")
 GAINS = LyapunovGains()
 C = np.diag([1.0, -1.0, -1.0])  # paper z-up frames -> NED / FRD
-ROOT = Path(__file__).resolve().parents[1]
 HOVER = (0.0, 0.0, -10.0)
 
 
-def _load_generator():
-    spec = importlib.util.spec_from_file_location("make_seed001", ROOT / "missions" / "make_seed001.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-MAKE = _load_generator()
+MAKE = load_seed001_generator()
 
 
 def skew(v):

@@ -3,13 +3,13 @@ paper-to-NED conversion of the mission (missions/make_seed001.py)."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from omni_loop import load_seed001_generator
 
 from hexlink.airframe import load_airframe
 from hexlink.geometry import (
@@ -38,14 +38,7 @@ C = np.diag([1.0, -1.0, -1.0])  # paper z-up frames -> NED / FRD (180 deg about 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _load_generator():
-    spec = importlib.util.spec_from_file_location("make_seed001", ROOT / "missions" / "make_seed001.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-MAKE = _load_generator()
+MAKE = load_seed001_generator()
 
 
 def eq8_gamma(k: float, ell: float) -> list[list[float]]:
