@@ -125,7 +125,7 @@ def load_airframe(name_or_path: str | Path) -> Airframe:
     except tomllib.TOMLDecodeError as exc:
         raise AirframeError(f"airframe file {name_or_path} is not valid TOML: {exc}") from None
     kind = data.get("kind")
-    cls = _CLASSES.get(kind)
+    cls = _CLASSES.get(kind) if isinstance(kind, str) else None
     if cls is None:
         raise AirframeError(
             f"airframe {name_or_path} has kind {kind!r}; expected one of {', '.join(_CLASSES)}"

@@ -15,6 +15,8 @@ import math
 import pymap3d
 
 __all__ = [
+    "Quat",
+    "Vec3",
     "body_rates_to_euler_rates",
     "euler_rates_to_body_rates",
     "euler_to_quat",
@@ -27,6 +29,9 @@ __all__ = [
     "quat_to_euler",
     "wrap_pi",
 ]
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]  # (w, x, y, z)
 
 _TWO_PI = 2.0 * math.pi
 

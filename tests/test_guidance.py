@@ -41,9 +41,9 @@ def test_waypoint_counts_when_its_plane_is_crossed_erratum_14():
     route = build_route((0, 0, 0), [Waypoint((10.0, 0.0, 0.0)), Waypoint((10.0, 10.0, 0.0))])
     memory = initial_guidance_memory(route, state_at((0, 0, 0)))
     _, memory = lelkov_guidance_step(state_at((9.0, 3.0, 0.0)), route, memory, LelkovGains(), 0.004)
-    assert memory.index == 1  # 3 m to the side, 1 m short: not yet
+    assert memory.vertex == 1  # 3 m to the side, 1 m short: not yet
     _, memory = lelkov_guidance_step(state_at((10.01, 3.0, 0.0)), route, memory, LelkovGains(), 0.004)
-    assert memory.index == 2  # past the plane through it: reached, though 3 m away
+    assert memory.vertex == 2  # past the plane through it: reached, though 3 m away
 
 
 def test_axis_aligned_leg_with_offset_start_does_not_deadlock():

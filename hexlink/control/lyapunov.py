@@ -55,6 +55,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from hexlink.airframe import OmniHexParams
+from hexlink.geometry import Quat, Vec3
 from hexlink.state import VehicleState
 
 __all__ = [
@@ -67,8 +68,6 @@ __all__ = [
     "lyapunov_wrench",
 ]
 
-Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
 _ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 

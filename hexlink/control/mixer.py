@@ -18,7 +18,10 @@ import numpy as np
 
 from hexlink.airframe import PlanarHexParams
 
-__all__ = ["allocation_matrix", "desaturate", "mix", "mix_saturated", "mixer_matrix"]
+__all__ = ["MixerRows", "allocation_matrix", "desaturate", "mix", "mix_saturated", "mixer_matrix"]
+
+# Six rows (motors 1..6) of the U1..U4 weights.
+MixerRows = tuple[tuple[float, float, float, float], ...]
 
 
 def allocation_matrix(params: PlanarHexParams) -> np.ndarray:
@@ -39,13 +42,13 @@ def allocation_matrix(params: PlanarHexParams) -> np.ndarray:
 
 
 @lru_cache(maxsize=8)
-def mixer_matrix(params: PlanarHexParams) -> tuple[tuple[float, float, float, float], ...]:
+def mixer_matrix(params: PlanarHexParams) -> MixerRows:
     """The (6, 4) part of the inverse of :func:`allocation_matrix` that U1..U4 multiply.
 
     Returned as six row tuples of plain floats, the form the 250 Hz loop multiplies fastest.
     """
     inverse = np.linalg.inv(allocation_matrix(params))[:, :4]
-    return tuple(tuple(float(v) for v in row) for row in inverse)
+    return tuple((float(r[0]), float(r[1]), float(r[2]), float(r[3])) for r in inverse)
 
 
 def mix(u1: float, u2: float, u3: float, u4: float, params: PlanarHexParams) -> list[float]:
@@ -65,7 +68,9 @@ def mix_saturated(u1: float, u2: float, u3: float, u4: float, params: PlanarHexP
     return desaturate(u1, u2, u3, u4, mixer_matrix(params), params.thrust_min_n, params.thrust_max_n)
 
 
-def desaturate(u1: float, u2: float, u3: float, u4: float, rows, low: float, high: float) -> list[float]:
+def desaturate(
+    u1: float, u2: float, u3: float, u4: float, rows: MixerRows, low: float, high: float
+) -> list[float]:
     """:func:`mix_saturated` with the mixer rows and limits given (the 250 Hz form)."""
     r0, r1, r2, r3, r4, r5 = rows
     exact = [

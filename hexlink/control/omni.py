@@ -41,7 +41,7 @@ from hexlink.control.lyapunov import (
 )
 from hexlink.control.omni_allocation import allocate
 from hexlink.control.route import Route, build_route
-from hexlink.geometry import euler_to_quat, quat_multiply, quat_to_euler
+from hexlink.geometry import Quat, Vec3, euler_to_quat, quat_multiply, quat_to_euler
 from hexlink.mission.items import Waypoint
 from hexlink.state import VehicleState
 
@@ -57,8 +57,6 @@ __all__ = [
 OMNI_CONTROLLERS = ("lyapunov", "lyapunov-di")
 DEFAULT_ATTITUDE_TOLERANCE_RAD = math.radians(2.0)
 
-Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
 _ZERO3: Vec3 = (0.0, 0.0, 0.0)
 # Slack on the timed schedule: t = steps * dt is not exactly k * timed_s in floating point.
 _TIME_EPS_S = 1e-9
@@ -72,10 +70,10 @@ class OmniMemory(NamedTuple):
     start_time_s : t0, when the first item was commanded (timed mode counts from it)
     goal_quaternions : attitude of every route vertex, body (FRD) to NED; vertex 0 is the
         attitude the vehicle started with, and a yaw of None keeps the heading in force
-    index : route vertex being commanded (1 = first mission item)
+    vertex : route vertex being commanded (1 = first mission item)
     hold_until_s : end of the hold at the current vertex (< 0: not holding)
     done : True once the last item is reached (arrival) or its slot ended (timed)
-    switch_time_s : when ``index`` became the current vertex
+    switch_time_s : when ``vertex`` became the current one
     from_position_ned_m, from_quaternion : the command in force at that switch (where the
         optional smoother starts from)
     observer : ``lyapunov-di``'s disturbance observer (unused by ``lyapunov``)
@@ -83,7 +81,7 @@ class OmniMemory(NamedTuple):
 
     start_time_s: float
     goal_quaternions: tuple[Quat, ...]
-    index: int
+    vertex: int
     hold_until_s: float
     done: bool
     switch_time_s: float
@@ -138,6 +136,10 @@ def _rotation_vector(q: Quat) -> Vec3:
         return (2.0 * x, 2.0 * y, 2.0 * z)
     k = 2.0 * math.atan2(s, w) / s
     return (k * x, k * y, k * z)
+
+
+def _scaled(k: float, v: Vec3) -> Vec3:
+    return k * v[0], k * v[1], k * v[2]
 
 
 def _exp(v: Vec3) -> Quat:
@@ -212,15 +214,14 @@ class OmniController:
     def initial_memory(self, state: VehicleState) -> OmniMemory:
         """Memory for a run starting at ``state`` (its time is t0 of the timed schedule)."""
         yaw0 = quat_to_euler(state.quaternion)[2]
-        goals = [tuple(state.quaternion)]
+        goals: list[Quat] = [state.quaternion]
         for i in range(1, len(self.route.vertices)):
             roll, pitch = self.roll_pitch_rad[i] if self.roll_pitch_rad else (0.0, 0.0)
             yaw = self.route.yaw_goal_rad[i]
             goals.append(euler_to_quat(roll, pitch, yaw0 if yaw is None else yaw))
-        start = tuple(state.position_ned_m)
         index = min(1, self.route.last)
         return OmniMemory(state.time_s, tuple(goals), index, -1.0, self.route.last == 0,
-                          state.time_s, start, tuple(state.quaternion), LyapunovDIMemory())
+                          state.time_s, state.position_ned_m, state.quaternion, LyapunovDIMemory())
 
     # --- sequencing --------------------------------------------------------------------
 
@@ -240,7 +241,7 @@ class OmniController:
         if self.timed_s is not None:
             slot = math.floor((t - memory.start_time_s) / self.timed_s + _TIME_EPS_S)
             return min(last, max(1, slot + 1)), -1.0, slot >= last
-        index, hold_until, done = memory.index, memory.hold_until_s, memory.done
+        index, hold_until, done = memory.vertex, memory.hold_until_s, memory.done
         # The planar loops' rule (trajectory.advance): arrive, wait out the hold, move on.
         while not done and self._arrived(memory, index, state):
             if self.route.hold_s[index] > 0.0:
@@ -257,8 +258,8 @@ class OmniController:
 
     def _command(self, memory: OmniMemory, t: float) -> PoseCommand:
         """The pose command at t: a step (the paper) or the minimum-jerk reference."""
-        goal_p = self.route.vertices[memory.index]
-        goal_q = memory.goal_quaternions[memory.index]
+        goal_p = self.route.vertices[memory.vertex]
+        goal_q = memory.goal_quaternions[memory.vertex]
         if self.smoothing_s is None:
             return PoseCommand(goal_p, goal_q)
         duration = self.smoothing_s
@@ -269,14 +270,14 @@ class OmniController:
         rel = quat_multiply((memory.from_quaternion[0], -memory.from_quaternion[1],
                              -memory.from_quaternion[2], -memory.from_quaternion[3]), goal_q)
         turn = _rotation_vector(rel)  # a fixed axis: the same in the from- and desired frames
-        quaternion = quat_multiply(memory.from_quaternion, _exp(tuple(s * c for c in turn)))
+        quaternion = quat_multiply(memory.from_quaternion, _exp(_scaled(s, turn)))
         return PoseCommand(
-            tuple(a[k] + s * delta[k] for k in range(3)),
+            (a[0] + s * delta[0], a[1] + s * delta[1], a[2] + s * delta[2]),
             quaternion,
-            tuple(ds * c for c in delta),
-            tuple(ds * c for c in turn),
-            tuple(dds * c for c in delta),
-            tuple(dds * c for c in turn),
+            _scaled(ds, delta),
+            _scaled(ds, turn),
+            _scaled(dds, delta),
+            _scaled(dds, turn),
         )
 
     # --- the step ----------------------------------------------------------------------
@@ -295,10 +296,10 @@ class OmniController:
             raise ValueError("the omni controllers take no command disturbance")
         t = state.time_s
         index, hold_until, done = self._sequence(state, memory)
-        if index != memory.index:
+        if index != memory.vertex:
             # The smoother starts from the command in force at the switch.
             previous = self._command(memory, t)
-            memory = memory._replace(index=index, switch_time_s=t,
+            memory = memory._replace(vertex=index, switch_time_s=t,
                                      from_position_ned_m=previous.position_ned_m,
                                      from_quaternion=previous.quaternion)
         memory = memory._replace(hold_until_s=hold_until, done=done)

@@ -48,8 +48,8 @@ class Allocation(NamedTuple):
     saturated : True when ``scale < 1``
     """
 
-    thrusts_n: tuple[float, float, float, float, float, float]
-    rotor_speeds_radps: tuple[float, float, float, float, float, float]
+    thrusts_n: tuple[float, ...]
+    rotor_speeds_radps: tuple[float, ...]
     scale: float
     saturated: bool
 

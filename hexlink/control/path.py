@@ -33,7 +33,7 @@ from typing import NamedTuple
 
 from hexlink.control.backstepping import LocomotionGains, VelocityCommand, velocity_response_inverse
 from hexlink.control.route import Route
-from hexlink.geometry import quat_to_euler, wrap_pi
+from hexlink.geometry import Vec3, quat_to_euler, wrap_pi
 from hexlink.state import VehicleState
 
 __all__ = [
@@ -77,14 +77,14 @@ class PathGains:
 class PathMemory(NamedTuple):
     """The reference point and the loop's progress (NED metres, m/s, m/s^2, rad)."""
 
-    index: int  # vertex the reference flies to
+    vertex: int  # the reference flies to this route vertex
     done: bool
     hold_until_s: float
-    p_ref: tuple[float, float, float]
-    v_ref: tuple[float, float, float]
-    a_ref: tuple[float, float, float]
-    smooth: tuple  # the filtered reference: (p, v, a, jerk) NED
-    integral: tuple[float, float, float]  # ki * integral of the position error, m/s
+    p_ref: Vec3
+    v_ref: Vec3
+    a_ref: Vec3
+    smooth: tuple[Vec3, Vec3, Vec3, Vec3]  # the filtered reference: (p, v, a, jerk) NED
+    integral: Vec3  # ki * integral of the position error, m/s
     yaw_ref: float
     leg_yaw_start: float
 
@@ -99,10 +99,10 @@ class PathPlan:
     corner: tuple[float, ...]  # speed allowed at each vertex, m/s
     cruise: tuple[float, ...]  # cruise speed of the leg ending at each vertex, m/s
     limits: tuple[tuple[float, float], ...]  # (accel, jerk) along the leg ending at each vertex
-    c1: tuple[float, float, float]  # velocity-response inverse, s
-    c2: tuple[float, float, float]  # s^2
-    c3: tuple[float, float, float]  # s^3
-    k: tuple = ()  # the gains the step multiplies, in _GAIN_ORDER (one unpack beats 20 lookups)
+    c1: Vec3  # velocity-response inverse, s
+    c2: Vec3  # s^2
+    c3: Vec3  # s^3
+    k: tuple[float, ...] = ()  # the gains the step multiplies, in _GAIN_ORDER (one unpack beats 20 lookups)
 
 
 _GAIN_ORDER = (
@@ -163,7 +163,7 @@ def make_path_plan(route: Route, gains: PathGains, locomotion_gains: LocomotionG
 def initial_path_memory(route: Route, state: VehicleState) -> PathMemory:
     _, _, yaw = quat_to_euler(state.quaternion)
     zero = (0.0, 0.0, 0.0)
-    p0 = tuple(state.position_ned_m)
+    p0 = state.position_ned_m
     return PathMemory(min(1, route.last), route.last == 0, -1.0, p0, zero, zero, (p0, zero, zero, zero),
                       zero, yaw, yaw)
 
@@ -198,7 +198,7 @@ def _advance(plan: PathPlan, memory: PathMemory, pn: float, pe: float, pd: float
     Returns (index, done, hold_until_s, leg_yaw_start).
     """
     route, gains = plan.route, plan.gains
-    index, done, hold_until = memory.index, memory.done, memory.hold_until_s
+    index, done, hold_until = memory.vertex, memory.done, memory.hold_until_s
     leg_yaw_start = memory.leg_yaw_start
     p_ref = memory.p_ref
     while not done:
@@ -250,7 +250,7 @@ def path_guidance_step(
     vrn, vre, vrd = memory.v_ref
     arn, are, ard = memory.a_ref
     lag = math.sqrt((rn - pn) ** 2 + (re - pe) ** 2 + (rd - pd) ** 2)
-    index, done = memory.index, memory.done
+    index, done = memory.vertex, memory.done
     a, t, length = route.legs[index]
     # Only near a vertex (or at the last one, or holding) can progress change.
     if (done or index == route.last or length == 0.0 or memory.hold_until_s >= 0.0
@@ -259,7 +259,7 @@ def path_guidance_step(
     else:
         hold_until, leg_yaw_start = memory.hold_until_s, memory.leg_yaw_start
 
-    if index != memory.index:
+    if index != memory.vertex:
         a, t, length = route.legs[index]
     tn, te, td = t
     if done or hold_until >= 0.0 or length == 0.0:

@@ -15,6 +15,7 @@ from hexlink.airframe import PlanarHexParams
 from hexlink.control import path as path_loop
 from hexlink.control import trajectory as lelkov_loop
 from hexlink.control.backstepping import (
+    LocomotionConstants,
     LocomotionGains,
     LocomotionMemory,
     VelocityCommand,
@@ -22,7 +23,7 @@ from hexlink.control.backstepping import (
     locomotion_constants,
     locomotion_step,
 )
-from hexlink.control.mixer import desaturate, mixer_matrix
+from hexlink.control.mixer import MixerRows, desaturate, mixer_matrix
 from hexlink.control.route import Route
 from hexlink.state import VehicleState
 
@@ -32,7 +33,7 @@ PLANAR_CONTROLLERS = ("lelkov", "path")
 
 
 class PlanarMemory(NamedTuple):
-    guidance: object
+    guidance: lelkov_loop.GuidanceMemory | path_loop.PathMemory  # by controller name
     locomotion: LocomotionMemory
     rotor_balance_radps: float  # G_r of eq. 1 for the thrusts last commanded
 
@@ -62,6 +63,10 @@ class PlanarController:
     locomotion_gains: LocomotionGains = field(default_factory=LocomotionGains)
     lelkov_gains: lelkov_loop.LelkovGains = field(default_factory=lelkov_loop.LelkovGains)
     path_gains: path_loop.PathGains = field(default_factory=path_loop.PathGains)
+    # Derived from the fields above once, in __post_init__ (the step runs at 250 Hz).
+    _path_plan: path_loop.PathPlan = field(init=False, repr=False, compare=False)
+    _mixer_rows: MixerRows = field(init=False, repr=False, compare=False)
+    _constants: LocomotionConstants = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.name not in PLANAR_CONTROLLERS:
@@ -72,6 +77,7 @@ class PlanarController:
         object.__setattr__(self, "_constants", locomotion_constants(self.locomotion_gains, self.model))
 
     def initial_memory(self, state: VehicleState) -> PlanarMemory:
+        guidance: lelkov_loop.GuidanceMemory | path_loop.PathMemory
         if self.name == "lelkov":
             guidance = lelkov_loop.initial_guidance_memory(self.route, state)
         else:
@@ -87,12 +93,11 @@ class PlanarController:
         locomotion loop sees them: ``cmd * (1 + bias) + noise`` per channel.
         """
         dt = self.control_period_s
-        if self.name == "lelkov":
-            command, guidance = lelkov_loop.lelkov_guidance_step(
-                state, self.route, memory.guidance, self.lelkov_gains, dt
-            )
+        guidance = memory.guidance  # initial_memory chose its type by self.name
+        if isinstance(guidance, path_loop.PathMemory):
+            command, guidance = path_loop.path_guidance_step(state, self._path_plan, guidance, dt)
         else:
-            command, guidance = path_loop.path_guidance_step(state, self._path_plan, memory.guidance, dt)
+            command, guidance = lelkov_loop.lelkov_guidance_step(state, self.route, guidance, self.lelkov_gains, dt)
         if disturbance is not None:
             command = _disturb(command, disturbance, dt)
         out, loco = locomotion_step(state, command, memory.locomotion, self._constants, dt, memory.rotor_balance_radps)
@@ -100,7 +105,7 @@ class PlanarController:
         model = self.model
         thrusts = desaturate(u1, u2, u3, u4, self._mixer_rows, model.thrust_min_n, model.thrust_max_n)
         balance = _rotor_balance(thrusts, model.thrust_coeff_n_per_radps2)
-        info = PlanarStepInfo(command, (u1, u2, u3, u4), roll_d, pitch_d, guidance.index, guidance.done)
+        info = PlanarStepInfo(command, (u1, u2, u3, u4), roll_d, pitch_d, guidance.vertex, guidance.done)
         return thrusts, PlanarMemory(guidance, loco, balance), info
 
 

@@ -10,11 +10,14 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from hexlink.geometry import Vec3
 from hexlink.mission.items import Waypoint
 
-__all__ = ["DEFAULT_ACCEPTANCE_RADIUS_M", "Route", "build_route"]
+__all__ = ["DEFAULT_ACCEPTANCE_RADIUS_M", "Leg", "Route", "build_route"]
 
 DEFAULT_ACCEPTANCE_RADIUS_M = 0.5
+
+Leg = tuple[Vec3, Vec3, float]  # start (NED m), unit direction, length (m)
 
 
 @dataclass(frozen=True)
@@ -26,14 +29,14 @@ class Route:
     on the leg that ends at vertex i (None: the loop's default).
     """
 
-    vertices: tuple[tuple[float, float, float], ...]
+    vertices: tuple[Vec3, ...]
     yaw_rad: tuple[float | None, ...]
     radius_m: tuple[float, ...]
     hold_s: tuple[float, ...]
     speed_mps: tuple[float | None, ...]
     seq: tuple[int, ...]
     yaw_goal_rad: tuple[float | None, ...] = ()  # heading in force at each vertex
-    legs: tuple = ()  # (start, unit direction, length) of the leg ending at each vertex
+    legs: tuple[Leg, ...] = ()  # the leg ending at each vertex
 
     def __post_init__(self) -> None:
         goals: list[float | None] = []
@@ -43,7 +46,7 @@ class Route:
             goals.append(current)
         object.__setattr__(self, "yaw_goal_rad", tuple(goals))
         # Legs are asked for at every control step: compute them once.
-        legs = [(self.vertices[0], (0.0, 0.0, 0.0), 0.0)]
+        legs: list[Leg] = [(self.vertices[0], (0.0, 0.0, 0.0), 0.0)]
         legs += [self._compute_leg(i) for i in range(1, len(self.vertices))]
         object.__setattr__(self, "legs", tuple(legs))
 
@@ -51,11 +54,11 @@ class Route:
     def last(self) -> int:
         return len(self.vertices) - 1
 
-    def leg(self, index: int) -> tuple[tuple[float, float, float], tuple[float, float, float], float]:
+    def leg(self, index: int) -> Leg:
         """Start, unit direction and length of the leg that ends at vertex ``index``."""
         return self.legs[index]
 
-    def _compute_leg(self, index: int):
+    def _compute_leg(self, index: int) -> Leg:
         a = self.vertices[index - 1]
         b = self.vertices[index]
         dn, de, dd = b[0] - a[0], b[1] - a[1], b[2] - a[2]
@@ -71,17 +74,23 @@ def build_route(
     default_radius_m: float = DEFAULT_ACCEPTANCE_RADIUS_M,
 ) -> Route:
     """The route from ``start_ned_m`` through ``waypoints``."""
-    vertices = [tuple(float(c) for c in start_ned_m)]
+    vertices = [_vec3(start_ned_m)]
     yaw: list[float | None] = [None]
     radius = [default_radius_m]
     hold = [0.0]
     speed: list[float | None] = [None]
     seq = [-1]
     for wp in waypoints:
-        vertices.append(tuple(float(c) for c in wp.position_ned_m))
+        vertices.append(_vec3(wp.position_ned_m))
         yaw.append(wp.yaw_rad)
         radius.append(wp.acceptance_radius_m or default_radius_m)
         hold.append(wp.hold_s)
         speed.append(wp.speed_mps)
         seq.append(wp.seq)
     return Route(tuple(vertices), tuple(yaw), tuple(radius), tuple(hold), tuple(speed), tuple(seq))
+
+
+def _vec3(v: Sequence[float]) -> Vec3:
+    if len(v) != 3:
+        raise ValueError(f"a route vertex needs three NED coordinates, got {len(v)}")
+    return float(v[0]), float(v[1]), float(v[2])

@@ -44,7 +44,7 @@ class LelkovGains:
 class GuidanceMemory(NamedTuple):
     """Progress along the route and the heading reference, rad."""
 
-    index: int  # vertex being flown to
+    vertex: int  # route vertex being flown to
     yaw_ref: float
     hold_until_s: float  # < 0: not holding
     done: bool
@@ -87,9 +87,9 @@ def lelkov_guidance_step(
 ) -> tuple[VelocityCommand, GuidanceMemory]:
     """Eqs. 6-7: desired velocities and heading rate towards the current waypoint."""
     position = state.position_ned_m
-    if memory.done or _arrived(route, memory.index, position):
+    if memory.done or _arrived(route, memory.vertex, position):
         memory = advance(route, memory, position, state.time_s, _arrived)
-    index = memory.index
+    index = memory.vertex
     goal = route.vertices[index]
     vn, ve, vd = state.velocity_ned_mps
     _, t, _ = route.legs[index]
