@@ -11,6 +11,7 @@ Everything here works on plain floats and tuples: these run in the 1 kHz plant a
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import pymap3d
 
@@ -41,7 +42,7 @@ def wrap_pi(angle_rad: float) -> float:
     return (angle_rad + math.pi) % _TWO_PI - math.pi
 
 
-def euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
+def euler_to_quat(roll: float, pitch: float, yaw: float) -> Quat:
     """ZYX Euler angles (rad) to a body-to-NED quaternion (w, x, y, z)."""
     cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
     cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
@@ -54,7 +55,7 @@ def euler_to_quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, 
     )
 
 
-def quat_to_euler(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
+def quat_to_euler(q: Sequence[float]) -> Vec3:
     """Body-to-NED quaternion (w, x, y, z) to ZYX Euler angles (roll, pitch, yaw) in rad."""
     w, x, y, z = q
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
@@ -64,17 +65,17 @@ def quat_to_euler(q: tuple[float, float, float, float]) -> tuple[float, float, f
     return roll, pitch, yaw
 
 
-def quat_to_dcm(q: tuple[float, float, float, float]) -> tuple[tuple[float, ...], ...]:
+def quat_to_dcm(q: Sequence[float]) -> tuple[Vec3, Vec3, Vec3]:
     """Rotation matrix R (body to world) of a unit quaternion, as three row tuples."""
     w, x, y, z = q
     return (
-        (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-        (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-        (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)),
+        (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)),
+        (2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)),
+        (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)),
     )
 
 
-def quat_multiply(a, b) -> tuple[float, float, float, float]:
+def quat_multiply(a: Sequence[float], b: Sequence[float]) -> Quat:
     """Hamilton product a * b."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
@@ -86,12 +87,12 @@ def quat_multiply(a, b) -> tuple[float, float, float, float]:
     )
 
 
-def quat_conjugate(q) -> tuple[float, float, float, float]:
+def quat_conjugate(q: Sequence[float]) -> Quat:
     """Inverse of a unit quaternion."""
     return (q[0], -q[1], -q[2], -q[3])
 
 
-def quat_normalize(q) -> tuple[float, float, float, float]:
+def quat_normalize(q: Sequence[float]) -> Quat:
     """Scale a quaternion to unit length."""
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
@@ -127,8 +128,8 @@ def body_rates_to_euler_rates(
 
 
 def geodetic_to_ned(
-    lat_deg: float, lon_deg: float, alt_m: float, home: tuple[float, float, float]
-) -> tuple[float, float, float]:
+    lat_deg: float, lon_deg: float, alt_m: float, home: Sequence[float]
+) -> Vec3:
     """Geodetic point to local NED metres about ``home`` = (lat_deg, lon_deg, alt_m).
 
     Both altitudes must be on the same datum (both AMSL, or both relative to home).
@@ -138,8 +139,8 @@ def geodetic_to_ned(
 
 
 def ned_to_geodetic(
-    north_m: float, east_m: float, down_m: float, home: tuple[float, float, float]
-) -> tuple[float, float, float]:
+    north_m: float, east_m: float, down_m: float, home: Sequence[float]
+) -> Vec3:
     """Local NED metres about ``home`` back to (lat_deg, lon_deg, alt_m)."""
     lat, lon, alt = pymap3d.ned2geodetic(north_m, east_m, down_m, home[0], home[1], home[2])
     return float(lat), float(lon), float(alt)

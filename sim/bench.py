@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable
 
 from hexlink.airframe import OmniHexParams, PlanarHexParams
+from hexlink.control import build_kind
 from hexlink.control.omni import OmniController
 from hexlink.control.planar import PlanarController
 from hexlink.control.route import build_route
@@ -78,10 +79,12 @@ def _plant_step_us(steps: int) -> float:
 
 
 def planar_benchmarks(quick: bool = False) -> dict:
-    """Seed 000 figures: controller steps, plant step, closed-loop real-time factor."""
+    """Seed 000 figures: controller steps, plant step, closed-loop real-time factor, and
+    whether the control laws measured are the compiled build or the interpreted source."""
     steps = 2000 if quick else 10000
     result = fly_planar(_test4_waypoints(), "path")
     return {
+        "controller_build": build_kind(),
         "controller_us": {
             "lelkov": round(_controller_step_us("lelkov", steps), 2),
             "path": round(_controller_step_us("path", steps), 2),
