@@ -206,7 +206,11 @@ def test_real_time_at_speed_4_flies_test_1_close_to_lockstep():
     options = SitlOptions(lockstep=False, speed=4.0, gcs_port=free_udp_port())
     result = fly_sitl(_mission(1), AIRFRAME, "planar-hex", "path", options).result
     assert result.status.value == "completed"
-    assert abs(result.offset.max - lockstep(1, "path").offset.max) <= 0.2
+    # In real time the plant flies on whatever controls it last had, so a stall of the
+    # machine shows in the track: usually 0.02-0.09 m against lockstep's 0.034 m, once 0.42
+    # m when the companion fell 95 control periods (0.1 s of wall time) behind. A broken
+    # time scale (plant and companion disagreeing on dt or speed) does not complete.
+    assert abs(result.offset.max - lockstep(1, "path").offset.max) <= 0.5
 
 
 # --- faults with real processes ---------------------------------------------------------------
