@@ -22,6 +22,8 @@ import os
 import sys
 
 from setuptools import setup
+from setuptools.command.build_ext import build_ext
+from setuptools.errors import CCompilerError, CompileError, ExecError, LinkError, PlatformError
 
 # The pure control laws and what they call at 250 Hz. Nothing here may do I/O.
 COMPILED_MODULES = [
@@ -67,4 +69,17 @@ def _ext_modules() -> list:
     return extensions
 
 
-setup(ext_modules=_ext_modules())
+class _BuildExt(build_ext):
+    """build_ext that says how to install anyway when the C compiler is missing or fails."""
+
+    def run(self) -> None:
+        try:
+            super().run()
+        except (CCompilerError, CompileError, ExecError, LinkError, PlatformError) as exc:
+            raise SystemExit(
+                f"hexlink: compiling the control laws with mypyc failed ({exc}). Install gcc and "
+                "the Python headers, or set HEXLINK_COMPILE=0 to install them uncompiled."
+            ) from exc
+
+
+setup(ext_modules=_ext_modules(), cmdclass={"build_ext": _BuildExt})
