@@ -7,8 +7,8 @@ launcher can read every control step. Two OS processes and real UDP sockets eith
 * With a MISSION: load it, arm, start it at the first plant state (t = 0, as the
   in-process runner starts), print progress, then the summary ``hexsim run`` prints (with
   ``--json`` the same last-line object, ``realtime_factor`` being the pair's), and stop
-  both. A run ends as ``sim/closed_loop.py`` ends one: completed, stuck, diverged or
-  timeout, by the same rules and limits (:class:`sim.closed_loop.RunConfig`).
+  both. A run ends as ``hexsim run`` ends one (completed, stuck, diverged or timeout):
+  both hand every state and control step to :class:`sim.flight_judge.FlightJudge`.
 * Without: the pair starts landed at home and serves ground stations on ``--gcs-port``
   until Ctrl-C or SIGTERM.
 * Lockstep keeps both processes on one CPU (:func:`_one_cpu`): they take turns, and a
@@ -19,8 +19,8 @@ Either way Ctrl-C, SIGTERM or an error stops the plant too (SIGTERM, then SIGKIL
 without cleaning up (SIGKILL).
 
 This is the one ``hexlink`` module that reaches into ``sim`` (lazily, at run time): it
-launches the world, and it reuses ``sim.closed_loop``'s offset and result code so that SITL
-and in-process figures are computed by the same lines.
+launches the world, and it judges the flight with ``sim.flight_judge`` so that SITL and
+in-process figures are computed by the same lines.
 """
 
 from __future__ import annotations
@@ -52,6 +52,8 @@ from hexlink.companion import (
     open_gcs_link,
     open_plant_link,
 )
+from hexlink.control.omni import DEFAULT_ATTITUDE_TOLERANCE_RAD
+from hexlink.control.route import build_route
 from hexlink.flight_plan import PlanKind, VehicleProtocol
 from hexlink.link import DEFAULT_HOST, GCS_PORT
 from hexlink.mission.items import Mission, MissionError, Waypoint, mission_to_waypoints
@@ -172,41 +174,29 @@ class PlantProcess:
 
 @dataclass
 class _Flight:
-    """What the launcher gathers from the companion's steps (closed_loop's loop state)."""
+    """The launcher's side of one mission flight; ``judge`` (a
+    :class:`sim.flight_judge.FlightJudge`, made at the mission's first control step) has
+    the rules and the trace."""
 
     total: int
     config: object  # sim.closed_loop.RunConfig
     omni: bool
     progress: Callable[[float, int, int], None] | None
-    trace: object = None  # sim.closed_loop.Trace
-    route: object = None
+    judge: object = None  # sim.flight_judge.FlightJudge
     started: bool = False
     refusal: str | None = None
-    finished: bool = False
-    status: str = "timeout"
-    reason: str = ""
-    max_time_s: float = math.inf
-    stuck_after_s: float = math.inf
-    thrust_lo: float = math.inf
-    thrust_hi: float = -math.inf
-    last_index: int = -1
-    last_index_change_t: float = 0.0
-    last_progress_t: float = 0.0
-    first_motion_t: float | None = None
-    done_t: float | None = None
-    start_state: VehicleState | None = None
-    t: float = 0.0
+    refused: bool = False
     wall0: float | None = None
     wall_s: float = 0.0
 
-
-def _route_length(route) -> float:
-    return sum(route.leg(i)[2] for i in range(1, len(route.vertices)))
+    @property
+    def finished(self) -> bool:
+        return self.refused or (self.judge is not None and self.judge.finished)
 
 
 class _MissionRun:
-    """The companion's ``on_state``/``on_step`` hooks that fly one mission and judge it with
-    ``sim.closed_loop``'s rules (completed, stuck, diverged, timeout)."""
+    """The companion's ``on_state``/``on_step`` hooks that fly one mission and hand every
+    state and step to the judge ``hexsim run`` uses."""
 
     def __init__(self, vehicle: VehicleProtocol, mission: Mission, flight: _Flight):
         self.vehicle = vehicle
@@ -219,9 +209,10 @@ class _MissionRun:
 
     def on_state(self, state: VehicleState, now_s: float) -> None:
         f = self.flight
+        if f.finished:
+            return
         if f.wall0 is None:
             f.wall0 = time.perf_counter()
-        f.t = state.time_s
         if not f.started:
             # The vehicle arms only with a valid state: let it see this one first, so that the
             # mission starts at this very state (t = 0, as in-process) and not a period later.
@@ -229,132 +220,42 @@ class _MissionRun:
             f.refusal = self.vehicle.arm(now_s) or self.vehicle.start_mission(now_s)
             f.started = f.refusal is None
             if not f.started and state.time_s > _START_WITHIN_S:
-                self._finish("refused", f.refusal)
+                f.refused = True
+                self._stop_clock()
             return
-        why = self._diverged(state)
-        if why is not None:
-            self._finish("diverged", why)
-        elif state.time_s >= f.max_time_s:
-            self._finish("timeout", f"the mission did not end within {f.max_time_s:.0f} s of sim time")
-
-    def _diverged(self, s: VehicleState) -> str | None:
-        f = self.flight
-        cfg = f.config
-        values = (*s.position_ned_m, *s.velocity_ned_mps, *s.quaternion, *s.body_rates_radps)
-        if f.omni:
-            if not all(map(math.isfinite, values)):
-                return f"the state stopped being finite at t = {s.time_s:.2f} s"
-            if sum(v * v for v in s.velocity_ned_mps) > cfg.max_speed_mps ** 2:
-                return f"the speed passed {cfg.max_speed_mps:g} m/s at t = {s.time_s:.2f} s"
-            if sum(v * v for v in s.body_rates_radps) > cfg.max_body_rate_radps ** 2:
-                return f"the body rate passed {cfg.max_body_rate_radps:g} rad/s at t = {s.time_s:.2f} s"
-            return None
-        _, qx, qy, _ = s.quaternion
-        cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)  # = cos(pitch) cos(roll)
-        if not all(map(math.isfinite, values)) or cos_tilt < math.cos(cfg.max_tilt_rad):
-            return f"tilt passed {math.degrees(cfg.max_tilt_rad):.0f} deg at t = {s.time_s:.2f} s"
-        return None
-
-    def _moved(self, s: VehicleState) -> bool:
-        if not self.flight.omni:
-            v = s.velocity_ned_mps
-            return abs(v[0]) + abs(v[1]) + abs(v[2]) > 1e-3
-        a = self.flight.start_state
-        p, q = s.position_ned_m, s.quaternion
-        return sum(abs(p[k] - a.position_ned_m[k]) for k in range(3)) + \
-            sum(abs(q[k] - a.quaternion[k]) for k in range(4)) > 1e-3
+        if f.judge is not None and f.judge.on_state(state):
+            self._stop_clock()
 
     def on_step(self, record: StepRecord) -> None:
         f = self.flight
         if f.finished or record.info is None or record.plan.kind != PlanKind.MISSION:
             return
-        t, info = record.state.time_s, record.info
-        if f.route is None:
-            self._begin(record)
-        lo, hi = min(record.thrusts_n), max(record.thrusts_n)
-        f.thrust_lo, f.thrust_hi = min(f.thrust_lo, lo), max(f.thrust_hi, hi)
-        self._record(record)
-        if f.first_motion_t is None and self._moved(record.state):
-            f.first_motion_t = t
-        if info.done:
-            f.done_t = t
-            self._finish("completed", "every waypoint was reached")
-            return
-        if info.target_index != f.last_index:
-            f.last_index, f.last_index_change_t = info.target_index, t
-        elif t - f.last_index_change_t > f.stuck_after_s:
-            self._finish("stuck", f"no progress towards waypoint {info.target_index} for {f.stuck_after_s:.0f} s")
-            return
-        if f.progress is not None and t - f.last_progress_t >= 1.0:
-            f.last_progress_t = t
-            f.progress(t, max(0, info.target_index - 1), f.total)
+        if f.judge is None:
+            from sim.flight_judge import FlightJudge  # lazy: hexlink never imports sim at import
 
-    def _begin(self, record: StepRecord) -> None:
-        from sim.closed_loop import Trace
+            controller = record.controller
+            f.judge = FlightJudge(controller.route, f.total, f.config, omni=f.omni,
+                                  timed_s=getattr(controller, "timed_s", None),
+                                  attitude_tolerance_rad=getattr(controller, "attitude_tolerance_rad",
+                                                                 DEFAULT_ATTITUDE_TOLERANCE_RAD),
+                                  progress=f.progress, start_time_s=record.state.time_s)
+        if f.judge.on_step(record.state, record.thrusts_n, record.info):
+            self._stop_clock()
 
+    def _stop_clock(self) -> None:
         f = self.flight
-        f.route = record.controller.route
-        f.trace = Trace()
-        f.start_state = record.state
-        f.last_index_change_t = record.state.time_s
-        route, cfg = f.route, f.config
-        if f.omni:
-            f.max_time_s = cfg.max_time_s or 60.0 + 4.0 * _route_length(route) + sum(route.hold_s)
-            f.stuck_after_s = cfg.stuck_after_s + max(route.hold_s)
-        else:
-            f.max_time_s = cfg.max_time_s or 60.0 + 4.0 * _route_length(route) / 1.0
-            f.stuck_after_s = cfg.stuck_after_s
-        f.max_time_s += record.state.time_s  # the mission may start after t = 0
-
-    def _record(self, record: StepRecord) -> None:
-        """The trace fields ``sim.closed_loop`` records (planar: Euler angles; omni: more)."""
-        from hexlink.geometry import quat_to_euler
-
-        trace, s, info = self.flight.trace, record.state, record.info
-        trace.time_s.append(s.time_s)
-        trace.position_ned_m.append(s.position_ned_m)
-        trace.euler_rad.append(quat_to_euler(s.quaternion))
-        trace.thrusts_n.append(record.thrusts_n)
-        trace.target_index.append(info.target_index)
-        if self.flight.omni:
-            from sim.closed_loop import (
-                record_omni_extras,  # lazy: hexlink never imports sim at import
-            )
-
-            record_omni_extras(trace, s, info)
-
-    def _finish(self, status: str, reason: str) -> None:
-        f = self.flight
-        if f.finished:
-            return
-        f.finished, f.status, f.reason = True, status, reason
         f.wall_s = time.perf_counter() - (f.wall0 or time.perf_counter())
 
 
 def _result(flight: _Flight):
-    """A :class:`sim.closed_loop.RunResult` of the SITL flight, built as closed_loop builds one."""
-    from sim import closed_loop as cl
+    """The :class:`sim.closed_loop.RunResult` of the SITL flight, by the judge's rules."""
+    from sim import flight_judge
 
-    status = cl.RunStatus(flight.status)
-    trace, route = flight.trace, flight.route
-    if trace is None:
-        trace, route = cl.Trace(), cl.build_route((0.0, 0.0, 0.0), ())
-    completed = status is cl.RunStatus.COMPLETED
-    reached = flight.total if completed else max(0, flight.last_index - 1)
-    start_t = flight.first_motion_t if flight.first_motion_t is not None else 0.0
-    end_t = flight.done_t if flight.done_t is not None else flight.t
-    offset = cl._offset_summary(trace, route, start_t, end_t, flight.config.sample_rate_hz)
-    extra: dict = {}
-    if flight.omni:
-        extra = {
-            "airframe": "omni-hex",
-            "segments": tuple(cl.trace_segments(trace)) if trace.time_s else (),
-            "negative_thrust_fraction": cl.negative_thrust_fraction(trace.thrusts_n),
-        }
-    lo = flight.thrust_lo if math.isfinite(flight.thrust_lo) else 0.0
-    hi = flight.thrust_hi if math.isfinite(flight.thrust_hi) else 0.0
-    return cl.RunResult(status, flight.reason, end_t - start_t, reached, flight.total, offset, lo, hi,
-                        flight.wall_s, flight.t, route, trace, **extra)
+    judge = flight.judge
+    if judge is None:  # no control step of the mission was taken
+        judge = flight_judge.FlightJudge(build_route((0.0, 0.0, 0.0), ()), flight.total, flight.config,
+                                         omni=flight.omni)
+    return judge.result(flight.wall_s)
 
 
 @dataclass
@@ -486,7 +387,7 @@ def _fly(companion: Companion, plant: PlantProcess, flight: _Flight, should_stop
         silent_since = silent_since or now
         if now - silent_since > _PLANT_GONE_S:
             raise SitlError(f"the plant stopped sending states for {_PLANT_GONE_S:.0f} s")
-    if flight.status == "refused":
+    if flight.refused:
         raise SitlError(f"the vehicle refused the mission: {flight.refusal}")
 
 
