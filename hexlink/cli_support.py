@@ -11,8 +11,18 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
-__all__ = ["Subcommand", "UserError", "run_cli"]
+__all__ = ["Subcommand", "UserError", "console_command", "run_cli"]
+
+
+def console_command(script: str, module: str) -> list[str]:
+    """The command line that starts console script ``script`` (``hexlink``, ``hexsim``) in a
+    new process: the one installed beside this interpreter, or ``python -m module`` where
+    there is none. Not ``-m`` always: run from a checkout, that imports the checkout's
+    packages instead of the installed ones this process uses."""
+    exe = Path(sys.executable).with_name(script)
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
 
 
 class UserError(Exception):

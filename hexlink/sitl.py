@@ -1,6 +1,6 @@
 """``hexlink sitl``: the plant and the companion as two processes, like PX4 SITL.
 
-The plant runs as a child process (``python -m sim.cli plant --port 0 ...``; its first
+The plant runs as a child process (``hexsim plant --port 0 ...``; its first
 stdout line gives the port it took); the companion runs in this process, so that the
 launcher can read every control step. Two OS processes and real UDP sockets either way.
 
@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from hexlink.airframe import Airframe, OmniHexParams
-from hexlink.cli_support import UserError
+from hexlink.cli_support import UserError, console_command
 from hexlink.companion import (
     Companion,
     StepRecord,
@@ -98,7 +98,7 @@ class PlantProcess:
     """``hexsim plant`` as a child process; a context manager that always stops it."""
 
     def __init__(self, airframe_name: str, options: SitlOptions):
-        self.args = [sys.executable, "-m", "sim.cli", "plant", "--port", str(options.plant_port),
+        self.args = [*console_command("hexsim", "sim.cli"), "plant", "--port", str(options.plant_port),
                      "--airframe", airframe_name, "--exit-with-parent"]
         self.args += ["--lockstep"] if options.lockstep else [f"--speed={options.speed!r}"]
         if options.drop:

@@ -21,6 +21,9 @@ class VehicleState(NamedTuple):
     velocity_ned_mps : (vn, ve, vd), m/s
     quaternion : (w, x, y, z), Hamilton, body (FRD) to world (NED)
     body_rates_radps : (p, q, r), rad/s about body x, y, z
+
+    The vectors are tuples of floats: the compiled build of the control laws (setup.py)
+    checks that and raises TypeError for a list or an array.
     """
 
     time_s: float

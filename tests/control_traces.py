@@ -29,6 +29,9 @@ FLIGHTS: dict[str, tuple[str, ...]] = {
     "lelkov-heading-wrap": ("heading_wrap.plan", "--controller", "lelkov", "--max-time", "40"),
     "lyapunov-seed001": ("seed001_mission.plan", "--airframe", "omni-hex", "--controller", "lyapunov",
                          "--timed", "8", "--max-time", "32"),
+    # Arrival sequencing (what the companion flies: no schedule).
+    "lyapunov-seed001-arrival": ("seed001_mission.plan", "--airframe", "omni-hex", "--controller", "lyapunov",
+                                 "--max-time", "32"),
     "lyapunov-di-seed001-heavy": ("seed001_mission.plan", "--airframe", "omni-hex", "--controller",
                                   "lyapunov-di", "--timed", "8", "--max-time", "32",
                                   "--plant-mass-scale", "1.1", "--plant-inertia-scale", "1.2"),

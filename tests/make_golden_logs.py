@@ -43,7 +43,6 @@ import filecmp
 import json
 import math
 import subprocess
-import sys
 import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -52,6 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from hexlink.airframe import Airframe, OmniHexParams, load_airframe
+from hexlink.cli_support import console_command
 from hexlink.companion import (
     control_step,
     make_controller,
@@ -472,7 +472,7 @@ def record_flight_sitl(path: str | Path, airframe_name: str, controller_name: st
     """Fly ``mission`` with ``hexlink sitl MISSION --lockstep --log path`` (two processes);
     the pair's summary (``--json``). Logs have a preamble only once the companion writes it."""
     save_mission(mission, plan_path)
-    command = [sys.executable, "-m", "hexlink.cli", "sitl", str(plan_path), "--lockstep",
+    command = [*console_command("hexlink", "hexlink.cli"), "sitl", str(plan_path), "--lockstep",
                "--log", str(path), "--airframe", airframe_name, "--controller", controller_name,
                "--json", "--gcs-port", "0"]
     done = subprocess.run(command, capture_output=True, text=True, timeout=300, check=False)

@@ -13,13 +13,13 @@ import signal
 import socket
 import struct
 import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from hexlink.cli_support import console_command
 from hexlink.link import UdpEndpoint, mavlink
 from hexlink.state import VehicleState
 
@@ -51,12 +51,14 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+# The installed console scripts: they import the installed build, compiled or not, as the
+# tests themselves do.
 def hexsim_command(*args: str) -> list[str]:
-    return [sys.executable, "-m", "sim.cli", *args]
+    return [*console_command("hexsim", "sim.cli"), *args]
 
 
 def hexlink_command(*args: str) -> list[str]:
-    return [sys.executable, "-m", "hexlink.cli", *args]
+    return [*console_command("hexlink", "hexlink.cli"), *args]
 
 
 def wait_until(condition: Callable[[], object], timeout_s: float, what: str, poll_s: float = 0.02):

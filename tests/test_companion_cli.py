@@ -1,7 +1,6 @@
 """``hexlink companion``'s ground-station options: --signing-key and --gcs-bind."""
 
 import subprocess
-import sys
 
 from sitl_helpers import Probe, Process, free_udp_port, hexlink_command, hexsim_command
 
@@ -28,8 +27,8 @@ def test_with_a_signing_key_everything_the_companion_sends_is_signed(tmp_path):
 
 
 def test_a_missing_signing_key_file_is_one_sentence(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "hexlink.cli", "companion", "--gcs-port", str(free_udp_port()),
-                           "--signing-key", str(tmp_path / "nope.key")],
+    proc = subprocess.run(hexlink_command("companion", "--gcs-port", str(free_udp_port()),
+                                          "--signing-key", str(tmp_path / "nope.key")),
                           capture_output=True, text=True, timeout=60, check=False)
     assert proc.returncode == 2
     assert "nope.key" in proc.stderr and "Traceback" not in proc.stderr

@@ -4,7 +4,7 @@
 Where the installed build is compiled (CI), the same flights run in this process and in a
 second interpreter importing the checkout's source, and every thrust of every control step
 must be equal to the last bit. In an editable install both sides are the source and the
-comparison is skipped, saying so.
+comparison is skipped, saying so (unless ``HEXLINK_REQUIRE_COMPILED=1``, as in CI).
 """
 
 from __future__ import annotations
@@ -43,6 +43,8 @@ def _source_traces(tmp_path: Path) -> np.lib.npyio.NpzFile:
 def test_compiled_controllers_fly_bit_identical_to_their_source(tmp_path):
     here = build_kind()
     if here != "mypyc":
+        # CI sets this: there, an install that silently fell back to the source must fail.
+        assert os.environ.get("HEXLINK_REQUIRE_COMPILED") != "1", f"the installed control laws are {here}"
         pytest.skip(f"the installed control laws are {here} (editable install or HEXLINK_COMPILE=0): "
                     "no compiled build to compare")
     source = _source_traces(tmp_path)

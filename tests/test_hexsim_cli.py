@@ -2,10 +2,10 @@
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from sitl_helpers import hexsim_command
 
 from sim.cli import main
 
@@ -83,7 +83,7 @@ def test_bad_input_is_one_sentence_and_nonzero(capsys, tmp_path, make_args, word
 
 
 def test_bad_input_through_the_real_console_script(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "sim.cli", "run", str(tmp_path / "nope.plan")],
+    proc = subprocess.run(hexsim_command("run", str(tmp_path / "nope.plan")),
                           capture_output=True, text=True, timeout=60, check=False)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and "nope.plan" in proc.stderr

@@ -17,11 +17,11 @@ import importlib.util
 import json
 import math
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from sitl_helpers import hexsim_command
 
 from hexlink.airframe import load_airframe
 from hexlink.control.omni import OMNI_CONTROLLERS, OmniController, min_jerk
@@ -131,10 +131,8 @@ def test_paper_mission_needs_reversible_rotors_and_fits_the_limits(paper):
 
 def test_real_cli_prints_the_same_json(paper):
     """One real ``hexsim run`` process: same figures as the in-process run (deterministic)."""
-    exe = Path(sys.executable).with_name("hexsim")
-    command = [str(exe)] if exe.exists() else [sys.executable, "-m", "sim.cli"]
     done = subprocess.run(
-        [*command, "run", MISSION, "--airframe", "omni-hex", "--timed", "10", "--json"],
+        hexsim_command("run", MISSION, "--airframe", "omni-hex", "--timed", "10", "--json"),
         capture_output=True, text=True, timeout=120, check=False,
     )
     assert done.returncode == 0, done.stderr

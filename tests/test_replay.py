@@ -24,6 +24,7 @@ from make_golden_logs import (
     record_flight_in_process,
 )
 from pymavlink.dialects.v20 import ardupilotmega as apm
+from sitl_helpers import hexlink_command
 
 from hexlink.cli import main
 from hexlink.flight_plan import FlightPlan, PlanKind
@@ -233,8 +234,8 @@ def test_one_altered_control_is_caught_with_its_time_and_motor(tmp_path, capsys)
 def test_real_sitl_pair_log_replays(tmp_path):
     path = tmp_path / "sitl.tlog"
     plan = DATA / "planar_path_hop.plan"
-    done = subprocess.run([sys.executable, "-m", "hexlink.cli", "sitl", str(plan), "--lockstep",
-                           "--log", str(path), "--gcs-port", "0", "--json"],
+    done = subprocess.run(hexlink_command("sitl", str(plan), "--lockstep", "--log", str(path),
+                                          "--gcs-port", "0", "--json"),
                           capture_output=True, text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stderr
     result = replay(path)
@@ -365,7 +366,7 @@ def test_foreign_logs_are_not_hexlink_flight_logs(name, capsys):
 
 def test_bad_log_in_a_real_process_has_no_traceback(tmp_path):
     path = _bad(tmp_path, "no-preamble")
-    done = subprocess.run([sys.executable, "-m", "hexlink.cli", "replay", str(path)],
+    done = subprocess.run(hexlink_command("replay", str(path)),
                           capture_output=True, text=True, timeout=60, check=False)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert "is not a hexlink flight log" in done.stderr

@@ -5,12 +5,12 @@ from __future__ import annotations
 import json
 import math
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as apm
+from sitl_helpers import hexlink_command
 
 from hexlink import report as report_module
 from hexlink.cli import main
@@ -276,9 +276,8 @@ def test_bad_inputs_give_one_sentence_and_exit_2(tmp_path, capsys, case):
 
 def test_bad_input_in_a_real_process_has_no_traceback(tmp_path):
     path = _bad_input(tmp_path, "random")
-    result = subprocess.run([sys.executable, "-m", "hexlink.cli", "report", str(path), "-o",
-                             str(tmp_path / "x.png")], capture_output=True, text=True, timeout=60,
-                            check=False)
+    result = subprocess.run(hexlink_command("report", str(path), "-o", str(tmp_path / "x.png")),
+                            capture_output=True, text=True, timeout=60, check=False)
     assert result.returncode == 2
     assert "Traceback" not in result.stderr and "not a MAVLink telemetry log" in result.stderr
 
