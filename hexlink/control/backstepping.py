@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from hexlink.airframe import PlanarHexParams
+from hexlink.control.frozen import reduce_by_init
 from hexlink.geometry import quat_to_euler, wrap_pi
 from hexlink.state import VehicleState
 
@@ -63,6 +64,9 @@ class LocomotionGains:
     # is the time constant of a filtered finite difference. Dropping it flies the paper's
     # tests with less offset (test 1: 1.32 m max instead of 1.93 m).
     desired_rate_tau_s: float | None = None
+
+    def __reduce__(self) -> tuple[type, tuple]:
+        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
 
 
 def velocity_lag_s(gains: LocomotionGains) -> tuple[float, float, float]:

@@ -55,6 +55,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from hexlink.airframe import OmniHexParams
+from hexlink.control.frozen import reduce_by_init
 from hexlink.geometry import Quat, Vec3
 from hexlink.state import VehicleState
 
@@ -115,6 +116,9 @@ class LyapunovGains:
     rate_damping: Vec3 = (2.0, 2.0, 2.0)
     gibbs_limit: float = math.sqrt(3.0)
     observer_bandwidth_per_s: float = 10.0
+
+    def __reduce__(self) -> tuple[type, tuple]:
+        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
 
 
 def attitude_error(quaternion: Quat, desired: Quat) -> Quat:

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from hexlink.airframe import OmniHexParams
+from hexlink.control.frozen import reduce_by_init
 from hexlink.control.lyapunov import (
     LyapunovDIMemory,
     LyapunovGains,
@@ -316,3 +317,5 @@ class OmniController:
                             self.route.vertices[index], memory.goal_quaternions[index])
         return list(allocation.thrusts_n), memory, info
 
+    def __reduce__(self) -> tuple[type, tuple]:
+        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from hexlink.control.backstepping import LocomotionGains, VelocityCommand, velocity_response_inverse
+from hexlink.control.frozen import reduce_by_init
 from hexlink.control.route import Route
 from hexlink.geometry import Vec3, quat_to_euler, wrap_pi
 from hexlink.state import VehicleState
@@ -73,6 +74,9 @@ class PathGains:
     approach_tau_s: float = 0.3  # the reference's last approach to a target speed
     smoothing_tau_s: float = 0.1  # first-order filter on the reference: gives it a snap
 
+    def __reduce__(self) -> tuple[type, tuple]:
+        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
+
 
 class PathMemory(NamedTuple):
     """The reference point and the loop's progress (NED metres, m/s, m/s^2, rad)."""
@@ -103,6 +107,9 @@ class PathPlan:
     c2: Vec3  # s^2
     c3: Vec3  # s^3
     k: tuple[float, ...] = ()  # the gains the step multiplies, in _GAIN_ORDER (one unpack beats 20 lookups)
+
+    def __reduce__(self) -> tuple[type, tuple]:
+        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
 
 
 _GAIN_ORDER = (

@@ -23,6 +23,7 @@ from hexlink.control.backstepping import (
     locomotion_constants,
     locomotion_step,
 )
+from hexlink.control.frozen import reduce_by_init
 from hexlink.control.mixer import MixerRows, desaturate, mixer_matrix
 from hexlink.control.route import Route
 from hexlink.state import VehicleState
@@ -107,6 +108,9 @@ class PlanarController:
         balance = _rotor_balance(thrusts, model.thrust_coeff_n_per_radps2)
         info = PlanarStepInfo(command, (u1, u2, u3, u4), roll_d, pitch_d, guidance.vertex, guidance.done)
         return thrusts, PlanarMemory(guidance, loco, balance), info
+
+    def __reduce__(self) -> tuple[type, tuple]:
+        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
 
 
 def _rotor_balance(thrusts, thrust_coeff: float) -> float:

@@ -10,6 +10,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from hexlink.control.frozen import reduce_by_init
 from hexlink.geometry import Vec3
 from hexlink.mission.items import Waypoint
 
@@ -66,6 +67,9 @@ class Route:
         if length < 1e-9:
             return a, (0.0, 0.0, 0.0), 0.0
         return a, (dn / length, de / length, dd / length), length
+
+    def __reduce__(self) -> tuple[type, tuple]:
+        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
 
 
 def build_route(

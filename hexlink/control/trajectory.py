@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from hexlink.control.backstepping import VelocityCommand
+from hexlink.control.frozen import reduce_by_init
 from hexlink.control.route import Route
 from hexlink.geometry import quat_to_euler, wrap_pi
 from hexlink.state import VehicleState
@@ -39,6 +40,9 @@ class LelkovGains:
     kdh: float = 0.2
     max_speed_mps: float = 3.0
     limit_floor_fraction: float = 0.05  # of max_speed_mps
+
+    def __reduce__(self) -> tuple[type, tuple]:
+        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
 
 
 class GuidanceMemory(NamedTuple):
