@@ -74,6 +74,19 @@ def test_hold_time_waits_at_the_waypoint():
         assert held.flight_time_s > plain.flight_time_s + 2.5
 
 
+@pytest.mark.parametrize("hold_s", [8.0, 12.0])
+def test_a_long_hold_is_waited_out_once_and_the_mission_goes_on(hold_s):
+    # The path reference used to re-test its arrival during a hold; resting on the vertex it
+    # could settle a rounding error short and hold the vehicle there until "stuck".
+    wps = [Waypoint((0, 0, -5), hold_s=hold_s), Waypoint((3, 0, -5))]
+    plain = {c: fly_planar([Waypoint((0, 0, -5)), wps[1]], c).flight_time_s for c in ("lelkov", "path")}
+    held = {c: fly_planar(wps, c) for c in ("lelkov", "path")}
+    for controller, result in held.items():
+        assert result.status is RunStatus.COMPLETED, result.reason
+        assert hold_s < result.flight_time_s - plain[controller] < hold_s + 1.0
+    assert held["path"].flight_time_s <= 1.15 * held["lelkov"].flight_time_s
+
+
 @pytest.mark.parametrize("controller", ["lelkov", "path"])
 def test_heading_waypoints_across_pi_turn_the_short_way(controller):
     wps = [Waypoint((0, 0, -5), yaw_rad=math.radians(170)), Waypoint((15, 0, -5), yaw_rad=math.radians(-170))]

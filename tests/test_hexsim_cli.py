@@ -70,6 +70,14 @@ def wp(lat, lon, alt, command=16):
          ["altitude"]),
         (lambda t: ["run", write(t, "cmd.plan", plan([wp(55.8, 37.5, 0), wp(55.8001, 37.5, 10, command=12345)]))],
          ["12345"]),
+        (lambda t: ["run", TEST1, "--wind", "3,4"], ["--wind", "N,E,D", "'3,4'"]),
+        (lambda t: ["run", TEST1, "--wind", "0,nan,0"], ["--wind"]),
+        (lambda t: ["run", TEST1, "--gust", "a,b,c"], ["--gust"]),
+        (lambda t: ["run", TEST1, "--gust", "0,1,0", "--gust-period", "0"], ["--gust-period"]),
+        (lambda t: ["run", str(MISSIONS / "seed001_mission.plan"), "--airframe", "omni-hex", "--wind", "0,5,0"],
+         ["--wind", "omni-hex"]),
+        (lambda t: ["run", str(MISSIONS / "seed001_mission.plan"), "--airframe", "omni-hex",
+                    "--velocity-products"], ["--velocity-products"]),
     ],
 )
 def test_bad_input_is_one_sentence_and_nonzero(capsys, tmp_path, make_args, words):
@@ -87,3 +95,17 @@ def test_bad_input_through_the_real_console_script(tmp_path):
                           capture_output=True, text=True, timeout=60, check=False)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and "nope.plan" in proc.stderr
+
+
+def test_wind_and_velocity_products_reach_the_plant(capsys):
+    def summary(*options):
+        code, out, _ = run_cli(capsys, "run", TEST1, "--json", *options)
+        assert code == 0
+        return json.loads(out.strip().splitlines()[-1])
+
+    calm = summary()
+    for options in (("--wind", "0,8,0"), ("--wind", "0,3,0", "--gust", "0,2,0", "--gust-period", "4"),
+                    ("--velocity-products",)):
+        disturbed = summary(*options)
+        assert disturbed["status"] == "completed"
+        assert disturbed["offset_m"] != calm["offset_m"], options

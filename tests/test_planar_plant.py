@@ -126,3 +126,19 @@ def test_vehicle_state_round_trips_euler_rates():
     rates = body_rates_to_euler_rates(roll, pitch, *state.body_rates_radps)
     assert rates == pytest.approx((-0.3, 0.1, 0.2), abs=1e-12)
     assert state.position_ned_m == (1, 3, -5) and state.velocity_ned_mps == (2, 4, 6)
+
+
+def test_a_vehicle_holding_in_steady_wind_leans_into_it_by_the_drag_angle():
+    """Hover in an 8 m/s wind towards the east: eq. 1's drag on the body's y airspeed pushes
+    east with 1/2 rho C_y S_y w^2, and the thrust must tilt west by atan(drag / m g)."""
+    from hexlink.mission.items import Waypoint
+    from sim.closed_loop import RunConfig, fly_planar
+
+    w = 8.0
+    drag_n = -0.5 * PARAMS.air_density_kgpm3 * PARAMS.force_coeff_y * PARAMS.area_y_m2 * w * w
+    wps = [Waypoint((0.0, 0.0, -5.0), hold_s=30.0), Waypoint((0.0, 0.0, -5.5))]
+    trace = fly_planar(wps, "path", PARAMS, RunConfig(wind=Wind((0.0, w, 0.0)))).trace
+    window = [i for i, t in enumerate(trace.time_s) if 20.0 <= t < 30.0]  # the integral has settled
+    roll = sum(trace.euler_rad[i][0] for i in window) / len(window)
+    assert roll == pytest.approx(-math.atan(drag_n / (PARAMS.mass_kg * PARAMS.gravity_mps2)), rel=0.01)
+    assert max(abs(trace.position_ned_m[i][1]) for i in window) < 0.01  # and holds its position

@@ -103,6 +103,7 @@ class PathPlan:
     corner: tuple[float, ...]  # speed allowed at each vertex, m/s
     cruise: tuple[float, ...]  # cruise speed of the leg ending at each vertex, m/s
     limits: tuple[tuple[float, float], ...]  # (accel, jerk) along the leg ending at each vertex
+    arrive_m: tuple[float, ...]  # how far along its leg the reference has reached each vertex
     c1: Vec3  # velocity-response inverse, s
     c2: Vec3  # s^2
     c3: Vec3  # s^3
@@ -111,6 +112,10 @@ class PathPlan:
     def __reduce__(self) -> tuple[type, tuple]:
         return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
 
+
+# The braking profile brings the reference to a vertex where it must stop (a hold) only
+# asymptotically, the last centimetre taking seconds: within this it counts as there.
+_AT_STOP_M = 0.01
 
 _GAIN_ORDER = (
     "reference_pull_per_s", "brake_accel_fraction", "max_lag_m", "approach_tau_s", "max_accel_mps2",
@@ -160,6 +165,7 @@ def make_path_plan(route: Route, gains: PathGains, locomotion_gains: LocomotionG
         corner_speeds(route, gains),
         tuple(_cruise(route, i, gains) for i in range(n)),
         tuple(_leg_limits(route.leg(i)[1], gains) for i in range(n)),
+        tuple(route.leg(i)[2] - (_AT_STOP_M if route.hold_s[i] > 0.0 else 0.0) for i in range(n)),
         c1,
         c2,
         c3,
@@ -202,6 +208,10 @@ def _vehicle_arrived(route: Route, index: int, pn: float, pe: float, pd: float) 
 def _advance(plan: PathPlan, memory: PathMemory, pn: float, pe: float, pd: float, lag: float, now_s: float):
     """Progress: the reference passes vertices; the vehicle must keep up, and holds wait.
 
+    A hold, once started, is waited out whatever the reference does meanwhile: resting on
+    the vertex, it may settle a rounding error short of the leg's end, and re-testing the
+    arrival then held the vehicle there for ever.
+
     Returns (index, done, hold_until_s, leg_yaw_start).
     """
     route, gains = plan.route, plan.gains
@@ -214,14 +224,15 @@ def _advance(plan: PathPlan, memory: PathMemory, pn: float, pe: float, pd: float
         if index == route.last and hold <= 0.0 and _vehicle_arrived(route, index, pn, pe, pd):
             done = True
             break
-        if length > 0.0:
-            s_ref = (p_ref[0] - a[0]) * t[0] + (p_ref[1] - a[1]) * t[1] + (p_ref[2] - a[2]) * t[2]
-            if s_ref < length:
+        if hold_until < 0.0:  # not holding yet: the reference must be there, the vehicle close
+            if length > 0.0:
+                s_ref = (p_ref[0] - a[0]) * t[0] + (p_ref[1] - a[1]) * t[1] + (p_ref[2] - a[2]) * t[2]
+                if s_ref < plan.arrive_m[index]:
+                    break
+            elif not _within(route, index, pn, pe, pd, route.radius_m[index]):
                 break
-        elif not _within(route, index, pn, pe, pd, route.radius_m[index]):
-            break
-        if lag > gains.max_lag_m:
-            break
+            if lag > gains.max_lag_m:
+                break
         if hold > 0.0:
             if hold_until < 0.0:
                 hold_until = now_s + hold
@@ -261,7 +272,7 @@ def path_guidance_step(
     a, t, length = route.legs[index]
     # Only near a vertex (or at the last one, or holding) can progress change.
     if (done or index == route.last or length == 0.0 or memory.hold_until_s >= 0.0
-            or (rn - a[0]) * t[0] + (re - a[1]) * t[1] + (rd - a[2]) * t[2] >= length):
+            or (rn - a[0]) * t[0] + (re - a[1]) * t[1] + (rd - a[2]) * t[2] >= plan.arrive_m[index]):
         index, done, hold_until, leg_yaw_start = _advance(plan, memory, pn, pe, pd, lag, state.time_s)
     else:
         hold_until, leg_yaw_start = memory.hold_until_s, memory.leg_yaw_start
