@@ -447,9 +447,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="print one JSON object as the last stdout line instead of the summary")
     parser.add_argument("--max-time", type=float, metavar="S",
                         help="give up after S seconds of sim time (default: from the route length)")
+    from sim import aero_options  # the plant's wind and velocity-product options
+
+    aero_options.add_arguments(parser)
 
 
-def _options(args: argparse.Namespace) -> SitlOptions:
+def _options(args: argparse.Namespace, airframe: Airframe) -> SitlOptions:
+    from sim import aero_options  # the plant's options, handed on to it
+
+    try:
+        if isinstance(airframe, OmniHexParams):
+            aero_options.refuse_for_omni(args)
+        plant_args = tuple(aero_options.plant_argv(args))
+    except aero_options.AeroOptionError as exc:
+        raise UserError(str(exc)) from None
     if not (math.isfinite(args.speed) and args.speed > 0.0):
         raise UserError("--speed must be a positive number")
     if not 0.0 <= args.drop < 1.0:
@@ -462,12 +473,13 @@ def _options(args: argparse.Namespace) -> SitlOptions:
 
         key = load_signing_key(args.signing_key)
     return SitlOptions(lockstep=args.lockstep, speed=args.speed, drop=args.drop, seed=args.seed,
-                       gcs_port=args.gcs_port, gcs_bind=args.gcs_bind, signing_key=key, log_path=args.log)
+                       gcs_port=args.gcs_port, gcs_bind=args.gcs_bind, signing_key=key, log_path=args.log,
+                       extra_plant_args=plant_args)
 
 
 def run(args: argparse.Namespace) -> int:
-    options = _options(args)
     airframe = load_airframe_or_fail(args.airframe)
+    options = _options(args, airframe)
     stop = {"now": False}
 
     def on_signal(signum, frame) -> None:

@@ -56,6 +56,7 @@ from hexlink.airframe import Airframe, OmniHexParams, PlanarHexParams
 from hexlink.link import Address, MessageLayout, UdpEndpoint, mavlink
 from hexlink.state import VehicleState
 from sim import omni_hex, planar_hex
+from sim.wind import CALM, Wind
 
 __all__ = [
     "DEFAULT_HOME",
@@ -108,14 +109,16 @@ class PlantCounters:
 class _Physics:
     """One airframe's plant: ``step(t, x, u)``, ``state(t, x)``, as closed_loop runs them."""
 
-    def __init__(self, airframe: Airframe, dt_s: float):
+    def __init__(self, airframe: Airframe, dt_s: float, wind: Wind = CALM, velocity_product_terms: bool = False):
         self.airframe = airframe
         if isinstance(airframe, PlanarHexParams):
-            config = planar_hex.PlanarPlantConfig(airframe)
+            config = planar_hex.PlanarPlantConfig(airframe, wind, velocity_product_terms)
             self.step = lambda t, x, u: planar_hex.step(t, x, u, config, dt_s)
             self.state = planar_hex.to_vehicle_state
             self.initial = planar_hex.initial_state
         elif isinstance(airframe, OmniHexParams):
+            if wind != CALM or velocity_product_terms:
+                raise ValueError("the omni-hex plant has no aerodynamic model: no wind, no velocity products")
             self.step = lambda t, x, u: omni_hex.step(t, x, omni_hex.clamp_thrusts(u, airframe), airframe, dt_s)
             self.state = omni_hex.to_vehicle_state
             self.initial = omni_hex.initial_state
@@ -139,6 +142,7 @@ class PlantServer:
     home : (lat_deg, lon_deg, alt_amsl_m) of NED (0, 0, 0), for HIL_STATE_QUATERNION.
     resend_s : lockstep, first re-send of an unanswered state after this wall time.
     cut_after_s : real time, cut the motors after this long without valid controls.
+    wind, velocity_product_terms : the planar plant's aerodynamics (:mod:`sim.aero_options`).
     say : where one-line notices go (stderr).
 
     Use: feed :meth:`handle` each received datagram's packets, call :meth:`poll` at
@@ -156,6 +160,8 @@ class PlantServer:
         home: tuple[float, float, float] = DEFAULT_HOME,
         resend_s: float = 0.003,
         cut_after_s: float = 0.5,
+        wind: Wind = CALM,
+        velocity_product_terms: bool = False,
         say: Callable[[str], None] = _stderr,
     ):
         ratio = round(control_period_s * physics_rate_hz)
@@ -168,7 +174,7 @@ class PlantServer:
         self.ratio = ratio
         self.dt_s = 1.0 / physics_rate_hz
         self.step_us = 1_000_000 // physics_rate_hz if 1_000_000 % physics_rate_hz == 0 else None
-        self.physics = _Physics(airframe, self.dt_s)
+        self.physics = _Physics(airframe, self.dt_s, wind, velocity_product_terms)
         self.resend_s = resend_s
         self.cut_after_s = cut_after_s
         self.say = say

@@ -17,6 +17,7 @@ import sys
 from hexlink.airframe import AirframeError, load_airframe
 from hexlink.cli_support import UserError
 from hexlink.link import DEFAULT_HOST, PLANT_PORT, UdpEndpoint
+from sim import aero_options
 from sim.plant import DEFAULT_HOME, PlantServer, serve
 
 __all__ = ["add_arguments", "parse_home", "run"]
@@ -42,6 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, metavar="N", help="seed of --drop's draws")
     parser.add_argument("--exit-with-parent", action="store_true",
                         help="stop when the process that started this one ends (hexlink sitl uses it)")
+    aero_options.add_arguments(parser)
     parser.add_argument("--home", default=None, metavar="LAT,LON,ALT",
                         help="geodetic position of NED (0, 0, 0) for HIL_STATE_QUATERNION "
                              "(default: PX4's SITL home)")
@@ -94,7 +96,14 @@ def run(args: argparse.Namespace) -> int:
     except AirframeError as exc:
         raise UserError(str(exc)) from None
     home = parse_home(args.home)
-    server = PlantServer(airframe, lockstep=args.lockstep, speed=args.speed, home=home)
+    try:
+        if airframe.kind == "omni-hex":
+            aero_options.refuse_for_omni(args)
+        wind = aero_options.wind(args)
+    except aero_options.AeroOptionError as exc:
+        raise UserError(str(exc)) from None
+    server = PlantServer(airframe, lockstep=args.lockstep, speed=args.speed, home=home, wind=wind,
+                         velocity_product_terms=args.velocity_products)
     endpoint = UdpEndpoint((args.bind, args.port), src_component=server.mav.srcComponent, decode_ids=_DECODE)
     stop = {"now": False}
 
@@ -105,6 +114,7 @@ def run(args: argparse.Namespace) -> int:
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     mode = "lockstep" if args.lockstep else f"real time x{args.speed:g}"
+    mode += "".join(f", {option}" for option in aero_options.plant_argv(args))
     host, port = endpoint.address
     print(f"hexsim plant: {airframe.kind}, {mode}, listening on {host}:{port}", flush=True)
     # Keep the startup objects (modules, pymavlink's tables) out of full collections: a full

@@ -21,8 +21,8 @@ from hexlink.control.omni import OMNI_CONTROLLERS
 from hexlink.control.planar import PLANAR_CONTROLLERS
 from hexlink.mission.files import load_mission
 from hexlink.mission.items import MissionError, mission_to_waypoints
+from sim import aero_options
 from sim.closed_loop import RunConfig, RunResult, fly_omni, fly_planar
-from sim.wind import Wind
 
 __all__ = ["DEFAULT_CONTROLLERS", "add_arguments", "run", "run_mission"]
 
@@ -49,16 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise", type=int, metavar="SEED",
                         help="planar-hex: add seed 000 test 5's noise to the trajectory loop's outputs, "
                              "drawn from SEED")
-    parser.add_argument("--wind", metavar="N,E,D",
-                        help="planar-hex: steady wind, the air's velocity over the ground in NED m/s "
-                             "(so 0,5,0 blows towards the east); the plant's drag acts on airspeed")
-    parser.add_argument("--gust", metavar="N,E,D",
-                        help="planar-hex: amplitude of a sinusoidal gust on top of --wind, NED m/s")
-    parser.add_argument("--gust-period", type=float, default=10.0, metavar="S",
-                        help="period of --gust in seconds (default: %(default)s)")
-    parser.add_argument("--velocity-products", action="store_true",
-                        help="planar-hex: keep the velocity-product terms of seed 000's eq. 5 in the plant "
-                             "(DESIGN.md erratum 9; off by default, as the controllers assume)")
+    aero_options.add_arguments(parser)
     parser.add_argument("--plot", metavar="FILE.png",
                         help="draw the run to FILE.png (planar: path, offset, thrusts; omni: position, "
                              "attitude, force and torque against time)")
@@ -111,30 +102,13 @@ def _check_options(args: argparse.Namespace, kind: str) -> str:
         raise UserError("--timed is for the omni-hex airframe; planar-hex flies to each waypoint in turn")
     if kind == "omni-hex" and args.noise is not None:
         raise UserError("--noise is seed 000's test 5 noise, for the planar-hex airframe only")
-    if kind == "omni-hex":
-        for option, used in (("--wind", args.wind), ("--gust", args.gust), ("--velocity-products", args.velocity_products)):
-            if used:
-                raise UserError(f"{option} acts on the planar-hex plant's aerodynamics; the omni-hex plant has none")
-    return controller
-
-
-def _vector(text: str | None, option: str) -> tuple[float, float, float]:
-    """``N,E,D`` (m/s) from the command line; zero when the option is absent."""
-    if text is None:
-        return 0.0, 0.0, 0.0
-    parts = text.split(",")
     try:
-        values = tuple(float(p) for p in parts)
-    except ValueError:
-        values = ()
-    if len(values) != 3 or not all(map(math.isfinite, values)):
-        raise UserError(f"{option} takes three finite numbers N,E,D in m/s, such as 0,5,0; got {text!r}")
-    return values[0], values[1], values[2]
-
-
-def _wind(args: argparse.Namespace) -> Wind:
-    _positive(args.gust_period, "--gust-period", " of seconds")
-    return Wind(_vector(args.wind, "--wind"), _vector(args.gust, "--gust"), args.gust_period)
+        if kind == "omni-hex":
+            aero_options.refuse_for_omni(args)
+        aero_options.wind(args)
+    except aero_options.AeroOptionError as exc:
+        raise UserError(str(exc)) from None
+    return controller
 
 
 def run_mission(args: argparse.Namespace) -> tuple[RunResult, str]:
@@ -145,7 +119,7 @@ def run_mission(args: argparse.Namespace) -> tuple[RunResult, str]:
     controller = _check_options(args, kind)
     config = RunConfig(noise_seed=args.noise, max_time_s=args.max_time,
                        plant_mass_scale=args.plant_mass_scale, plant_inertia_scale=args.plant_inertia_scale,
-                       wind=_wind(args), velocity_product_terms=args.velocity_products)
+                       wind=aero_options.wind(args), velocity_product_terms=args.velocity_products)
 
     def progress(t_s: float, reached: int, total: int) -> None:
         print(f"\r  t = {t_s:7.1f} s   waypoint {min(reached + 1, total)} of {total}", end="", file=sys.stderr)

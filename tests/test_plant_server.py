@@ -228,3 +228,14 @@ def test_hexsim_plant_port_in_use_is_one_sentence():
             assert plant.stderr == [f"hexsim: error: UDP port {port} on 127.0.0.1 is already in use by another program"]
     finally:
         holder.close()
+
+
+@pytest.mark.parametrize(("argv", "sentence"), [
+    (("--wind", "1,2"), "hexsim: error: --wind takes three finite numbers N,E,D in m/s, such as 0,5,0; got '1,2'"),
+    (("--airframe", "omni-hex", "--velocity-products"),
+     "hexsim: error: --velocity-products acts on the planar-hex plant's aerodynamics; the omni-hex plant has none"),
+])
+def test_hexsim_plant_bad_aerodynamics_options_are_one_sentence(argv, sentence):
+    with Process(hexsim_command("plant", "--port", "0", *argv)) as plant:
+        assert plant.wait(20.0) == 2
+        assert plant.stderr == [sentence]

@@ -44,6 +44,7 @@ from hexlink.mission.files import load_mission
 from hexlink.mission.items import mission_to_waypoints
 from hexlink.sitl import SitlOptions, fly_sitl
 from sim.closed_loop import RunConfig, fly_planar
+from sim.wind import Wind
 
 AIRFRAME = PlanarHexParams()
 CONTROL_PERIOD_S = 0.004
@@ -91,6 +92,16 @@ CASES = [pytest.param(t, c, marks=() if t in (1, 3) else pytest.mark.slow)
 @pytest.mark.parametrize(("test", "controller"), CASES)
 def test_lockstep_equals_in_process(test, controller):
     _assert_same_figures(lockstep(test, controller), in_process(test, controller))
+
+
+def test_lockstep_in_wind_equals_in_process_in_the_same_wind():
+    """--wind reaches the plant process: the pair flies as hexsim run --wind does."""
+    wind = Wind((1.0, 6.0, 0.0), (0.0, 2.0, 0.0), 4.0)
+    sitl = lockstep(1, "path", extra_plant_args=("--wind=1,6,0", "--gust=0,2,0", "--gust-period=4"))
+    waypoints = mission_to_waypoints(_mission(1), attitude_items=False)
+    reference = fly_planar(waypoints, "path", AIRFRAME, RunConfig(wind=wind))
+    _assert_same_figures(sitl, reference)
+    assert abs(reference.offset.max - in_process(1, "path").offset.max) > 0.005  # the wind does act
 
 
 @pytest.mark.slow
