@@ -1,4 +1,4 @@
-"""Build hook: compiles hexlink's control laws to C with mypyc.
+"""Build hook: compiles hexlink's control laws (and the planar plant) to C with mypyc.
 
 The controllers are plain-float Python written out per axis; in CPython one step of
 ``path`` costs about 15 us, over the 10 us target. mypyc turns the same typed source into
@@ -25,7 +25,9 @@ from setuptools import setup
 from setuptools.command.build_ext import build_ext
 from setuptools.errors import CCompilerError, CompileError, ExecError, LinkError, PlatformError
 
-# The pure control laws and what they call at 250 Hz. Nothing here may do I/O.
+# The pure control laws and what they call at 250 Hz, and the planar plant's physics.
+# Nothing here may do I/O; everything here is checked against its source by
+# tests/test_compiled_build.py.
 COMPILED_MODULES = [
     "hexlink/geometry.py",
     "hexlink/state.py",
@@ -39,6 +41,11 @@ COMPILED_MODULES = [
     "hexlink/control/lyapunov.py",
     "hexlink/control/omni_allocation.py",
     "hexlink/control/omni.py",
+    # The planar plant's physics: the 1 kHz inner loop of hexsim run and the SITL plant.
+    "sim/integrate.py",
+    "sim/motors.py",
+    "sim/wind.py",
+    "sim/planar_hex.py",
 ]
 
 

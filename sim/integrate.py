@@ -7,14 +7,16 @@ in microseconds (see the rotorpy note in STYLE.md).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
+from typing import Any
 
 __all__ = ["rk4_step"]
 
-Derivative = Callable[[float, Sequence[float], Sequence[float], object], Sequence[float]]
+# f(t, x, u, params) -> dx/dt; x and dx/dt are lists of floats (the compiled build checks).
+Derivative = Callable[[float, list[float], Any, Any], list[float]]
 
 
-def rk4_step(f: Derivative, t: float, x: Sequence[float], u: Sequence[float], params, dt: float) -> list[float]:
+def rk4_step(f: Derivative, t: float, x: list[float], u: Any, params: Any, dt: float) -> list[float]:
     """One RK4 step of ``dx/dt = f(t, x, u, params)`` with ``u`` held over the step."""
     h2 = 0.5 * dt
     k1 = f(t, x, u, params)

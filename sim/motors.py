@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 __all__ = ["clamp_thrusts", "rotor_speed_radps"]
 
 
-def clamp_thrusts(thrusts_n, low_n: float, high_n: float) -> list[float]:
+def clamp_thrusts(thrusts_n: Sequence[float], low_n: float, high_n: float) -> list[float]:
     """Clamp each commanded thrust to what the motor can give; NaN becomes ``low_n``.
 
     A NaN must never reach the integrator: one bad command would poison the state forever.
     """
-    out = []
+    out: list[float] = []
     for t in thrusts_n:
         if not t >= low_n:  # also catches NaN
             t = low_n

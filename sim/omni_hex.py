@@ -240,7 +240,7 @@ def step(t: float, x: Sequence[float], u: Sequence[float], params: OmniHexParams
     """
     if x[2] >= 0.0 and not any(x[3:6]) and not any(x[10:13]) and not _lifting(x, u, params):
         return apply_ground(x, u, params)
-    y = apply_ground(rk4_step(derivative, t, x, u, params, dt), u, params)
+    y = apply_ground(rk4_step(derivative, t, x if isinstance(x, list) else list(x), u, params, dt), u, params)
     qw, qx, qy, qz = y[6], y[7], y[8], y[9]
     inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     y[6], y[7], y[8], y[9] = qw * inv, qx * inv, qy * inv, qz * inv

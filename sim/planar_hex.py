@@ -29,9 +29,11 @@ Errata applied (numbers as in DESIGN.md section 6):
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from hexlink.airframe import PlanarHexParams
+from hexlink.control.frozen import reduce_by_init
 from hexlink.geometry import euler_rates_to_body_rates, euler_to_quat
 from hexlink.state import VehicleState
 from sim.integrate import rk4_step
@@ -53,6 +55,7 @@ __all__ = [
 ]
 
 STATE_SIZE = 12
+Wrench = tuple[float, float, float, float, float]  # U1 (N), U2..U4 (N m), G_r (rad/s)
 _SQRT3_2 = math.sqrt(3.0) / 2.0
 _SQRT3_4 = math.sqrt(3.0) / 4.0
 
@@ -64,6 +67,8 @@ class PlanarPlantConfig:
     airframe: PlanarHexParams = field(default_factory=PlanarHexParams)
     wind: Wind = CALM
     velocity_product_terms: bool = False  # erratum 9: off by default, kept for study
+    # What the derivative multiplies, flattened once in __post_init__.
+    _k: tuple[float, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         # The derivative runs 4000 times per simulated second: flatten what it multiplies.
@@ -81,8 +86,11 @@ class PlanarPlantConfig:
             p.inertia_x_kgm2, p.inertia_y_kgm2, p.inertia_z_kgm2, p.rotor_inertia_kgm2,
         ))
 
+    def __reduce__(self) -> tuple[type, tuple]:
+        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
 
-def motor_moments(t, params: PlanarHexParams) -> tuple[float, float, float, float]:
+
+def motor_moments(t: Sequence[float], params: PlanarHexParams) -> tuple[float, float, float, float]:
     """Eq. 3 / eq. 34: total thrust U1 (N) and the heading, pitch and roll moments U2..U4 (N m)."""
     t1, t2, t3, t4, t5, t6 = t
     lr = params.arm_m
@@ -93,7 +101,7 @@ def motor_moments(t, params: PlanarHexParams) -> tuple[float, float, float, floa
     return u1, u2, u3, u4
 
 
-def rotor_wrench(u, params: PlanarHexParams) -> tuple[float, float, float, float, float]:
+def rotor_wrench(u: Sequence[float], params: PlanarHexParams) -> Wrench:
     """U1..U4 of eq. 3 and the gyroscopic G_r of eq. 1 (rad/s) for six thrusts."""
     t1, t2, t3, t4, t5, t6 = u
     kt = params.thrust_coeff_n_per_radps2
@@ -105,15 +113,15 @@ def rotor_wrench(u, params: PlanarHexParams) -> tuple[float, float, float, float
     return (*motor_moments(u, params), gr)
 
 
-def derivative(t_s: float, x, u, config: PlanarPlantConfig) -> list[float]:
+def derivative(t_s: float, x: Sequence[float], u: Sequence[float], config: PlanarPlantConfig) -> list[float]:
     """dx/dt of eq. 5 (seed 000) with errata 5, 6, 8, 9 and our drag reading 16.
 
     ``u`` are six motor thrusts in N, already within the motor limits.
     """
-    return derivative_from_wrench(t_s, x, rotor_wrench(u, config.airframe), config)
+    return derivative_from_wrench(t_s, _as_list(x), rotor_wrench(u, config.airframe), config)
 
 
-def derivative_from_wrench(t_s: float, x, wrench, config: PlanarPlantConfig) -> list[float]:
+def derivative_from_wrench(t_s: float, x: list[float], wrench: Wrench, config: PlanarPlantConfig) -> list[float]:
     """:func:`derivative` with the rotors' ``(U1, U2, U3, U4, G_r)`` already summed: they
     are constant over an RK4 step, so :func:`step` sums them once, not four times."""
     m, g, drag_x, drag_y, drag_z, mom_z, mom_y, mom_x, ix, iy, iz, ir = config._k
@@ -158,13 +166,13 @@ def derivative_from_wrench(t_s: float, x, wrench, config: PlanarPlantConfig) -> 
     return [vn, acc_n, ve, acc_e, vd, acc_d, yaw_rate, yaw_acc, pitch_rate, pitch_acc, roll_rate, roll_acc]
 
 
-def initial_state(position_ned_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> list[float]:
+def initial_state(position_ned_m: Sequence[float] = (0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> list[float]:
     """At rest, level, at ``position_ned_m`` (landed when down = 0)."""
     n, e, d = position_ned_m
     return [n, 0.0, e, 0.0, d, 0.0, yaw_rad, 0.0, 0.0, 0.0, 0.0, 0.0]
 
 
-def apply_ground(x: list[float], u, config: PlanarPlantConfig) -> list[float]:
+def apply_ground(x: list[float], u: Sequence[float], config: PlanarPlantConfig) -> list[float]:
     """The ground at down = 0: the vehicle cannot sink below it and rests on it.
 
     While the thrust's lifting component does not exceed the weight, a vehicle on the
@@ -184,25 +192,28 @@ def apply_ground(x: list[float], u, config: PlanarPlantConfig) -> list[float]:
     return x
 
 
-def step(t_s: float, x, u, config: PlanarPlantConfig, dt_s: float) -> list[float]:
+def step(t_s: float, x: Sequence[float], u: Sequence[float], config: PlanarPlantConfig, dt_s: float) -> list[float]:
     """Advance one fixed RK4 step with the thrusts ``u`` clamped to the motor limits."""
     return step_held(t_s, x, u, config, dt_s, 1)
 
 
-def step_held(t_s: float, x, u, config: PlanarPlantConfig, dt_s: float, steps: int) -> list[float]:
+def step_held(
+    t_s: float, x: Sequence[float], u: Sequence[float], config: PlanarPlantConfig, dt_s: float, steps: int
+) -> list[float]:
     """``steps`` RK4 steps with the thrusts ``u`` held (a control period of a slower
     controller), summing the rotors' wrench once: the same numbers as ``steps`` calls of
     :func:`step`, in less time."""
     p = config.airframe
-    u = clamp_thrusts(u, p.thrust_min_n, p.thrust_max_n)
-    wrench = rotor_wrench(u, p)
+    thrusts = clamp_thrusts(u, p.thrust_min_n, p.thrust_max_n)
+    wrench = rotor_wrench(thrusts, p)
+    y = _as_list(x)
     for k in range(steps):
-        x = rk4_step(derivative_from_wrench, t_s + k * dt_s, x, wrench, config, dt_s)
-        x = apply_ground(x, u, config)
-    return x
+        y = rk4_step(derivative_from_wrench, t_s + k * dt_s, y, wrench, config, dt_s)
+        y = apply_ground(y, thrusts, config)
+    return y
 
 
-def to_vehicle_state(t_s: float, x) -> VehicleState:
+def to_vehicle_state(t_s: float, x: Sequence[float]) -> VehicleState:
     """The plant state as every controller reads it: NED, quaternion, body rates."""
     roll, pitch, yaw = x[10], x[8], x[6]
     rates = euler_rates_to_body_rates(roll, pitch, x[11], x[9], x[7])
@@ -213,3 +224,8 @@ def to_vehicle_state(t_s: float, x) -> VehicleState:
         euler_to_quat(roll, pitch, yaw),
         rates,
     )
+
+
+def _as_list(x: Sequence[float]) -> list[float]:
+    """The state as the list the integrator works on (the compiled build checks the type)."""
+    return x if isinstance(x, list) else list(x)

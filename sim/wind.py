@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from hexlink.control.frozen import reduce_by_init
+
 __all__ = ["CALM", "Wind"]
 
 
@@ -28,6 +30,9 @@ class Wind:
         s = math.sin(2.0 * math.pi * t_s / self.gust_period_s)
         m, g = self.mean_ned_mps, self.gust_ned_mps
         return (m[0] + s * g[0], m[1] + s * g[1], m[2] + s * g[2])
+
+    def __reduce__(self) -> tuple[type, tuple]:
+        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
 
 
 CALM = Wind()

@@ -9,6 +9,7 @@ comparison is skipped, saying so (unless ``HEXLINK_REQUIRE_COMPILED=1``, as in C
 
 from __future__ import annotations
 
+import ast
 import os
 import subprocess
 import sys
@@ -24,8 +25,18 @@ ROOT = Path(__file__).resolve().parents[1]
 TESTS = Path(__file__).resolve().parent
 
 
+def _compiled_modules() -> list[str]:
+    """setup.py's COMPILED_MODULES as module names (read, not imported: no setuptools here)."""
+    tree = ast.parse((ROOT / "setup.py").read_text())
+    value = next(node.value for node in tree.body if isinstance(node, ast.Assign)
+                 and any(getattr(t, "id", None) == "COMPILED_MODULES" for t in node.targets))
+    return [path.removesuffix(".py").replace("/", ".") for path in ast.literal_eval(value)]
+
+
 def test_the_installed_control_laws_are_all_compiled_or_all_interpreted():
     assert build_kind() in ("mypyc", "interpreted")
+    # Everything setup.py compiles goes together: the control package and the planar plant.
+    assert build_kind(_compiled_modules()) == build_kind()
 
 
 def _source_traces(tmp_path: Path) -> np.lib.npyio.NpzFile:

@@ -1,6 +1,6 @@
-"""Routes, gains, controllers, their memories and run results survive pickle and deepcopy
-(a batch of runs in a process pool returns RunResults), in the compiled build as in the
-interpreted one (hexlink.control.frozen)."""
+"""Routes, gains, controllers, plant configurations, their memories and run results survive
+pickle and deepcopy (a batch of runs in a process pool returns RunResults), in the compiled
+build as in the interpreted one (hexlink.control.frozen)."""
 
 from __future__ import annotations
 
@@ -19,7 +19,8 @@ from hexlink.control.route import build_route
 from hexlink.control.trajectory import LelkovGains
 from hexlink.mission.items import Waypoint
 from sim.closed_loop import RunConfig, fly_planar
-from sim.planar_hex import initial_state, to_vehicle_state
+from sim.planar_hex import PlanarPlantConfig, initial_state, to_vehicle_state
+from sim.wind import Wind
 
 WAYPOINTS = [Waypoint((0.0, 0.0, -5.0), yaw_rad=1.0, hold_s=1.0), Waypoint((10.0, 5.0, -8.0))]
 ROUTE = build_route((0.0, 0.0, 0.0), WAYPOINTS)
@@ -34,6 +35,8 @@ VALUES = {
     "path controller": PlanarController("path", PlanarHexParams(), ROUTE),
     "lelkov controller": PlanarController("lelkov", PlanarHexParams(), ROUTE),
     "omni controller": OmniController.from_waypoints("lyapunov-di", OmniHexParams(), WAYPOINTS, timed_s=5.0),
+    "planar plant": PlanarPlantConfig(PlanarHexParams(), Wind((0.0, 3.0, 0.0)), velocity_product_terms=True),
+    "run config": RunConfig(wind=Wind((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), 4.0), noise_seed=3),
 }
 
 
