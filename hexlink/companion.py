@@ -149,12 +149,12 @@ def make_controller(airframe: Airframe, name: str, start_ned_m: Sequence[float],
                     params: Params | None = None):
     """The controller that flies ``waypoints`` from ``start_ned_m`` (a pure object with
     ``initial_memory(state)`` and ``step(state, memory) -> (thrusts_n, memory, info)``),
-    with the planar gains of ``params`` (the defaults if None; the omni-hex controllers
-    take no parameters yet)."""
+    with the gains of ``params`` (the defaults if None)."""
     if isinstance(airframe, OmniHexParams):
         omni = _omni_module()
+        gains = {"gains": params.lyapunov_gains()} if params is not None else {}
         return omni.OmniController.from_waypoints(name, airframe, waypoints, start_ned_m,
-                                                  control_period_s=control_period_s)
+                                                  control_period_s=control_period_s, **gains)
     gains = planar_gains(params) if params is not None else {}
     return PlanarController(name, airframe, build_route(start_ned_m, waypoints), control_period_s, **gains)
 
@@ -162,13 +162,15 @@ def make_controller(airframe: Airframe, name: str, start_ned_m: Sequence[float],
 def with_params(controller, params: Params):
     """``controller`` with the gains of ``params``, same route (memory stays valid).
 
-    ``dataclasses.replace`` builds a new PlanarController, so its ``__post_init__`` derives
-    the path plan and locomotion constants from the new gains. Other controllers are
-    returned as they are.
+    ``dataclasses.replace`` builds a new controller: a PlanarController's ``__post_init__``
+    derives the path plan and locomotion constants from the new gains; an omni controller
+    takes eq. 29's (its memory, the disturbance estimate included, carries over).
     """
-    if not isinstance(controller, PlanarController):
-        return controller
-    return dataclasses.replace(controller, **planar_gains(params))
+    if isinstance(controller, PlanarController):
+        return dataclasses.replace(controller, **planar_gains(params))
+    if isinstance(controller, _omni_module().OmniController):
+        return dataclasses.replace(controller, gains=params.lyapunov_gains())
+    return controller
 
 
 # --- vehicles -----------------------------------------------------------------------------

@@ -10,7 +10,8 @@ same thing, hexlink uses PX4's name so that ground stations find it where they l
 (MAVSDK's ``set_takeoff_altitude`` writes ``MIS_TAKEOFF_ALT``, QGroundControl's safety page
 shows ``NAV_DLL_ACT``); the controller gains get hexlink names by loop (``LOC_`` locomotion
 loop, seed 000 eqs. 8-33; ``LEL_`` seed 000's trajectory loop, eqs. 6-7; ``PATH_`` our
-path-following loop). Angles are in degrees, as ground stations show them; the gain
+path-following loop; ``LYA_`` seed 001's eq. 29 for the omni-hex airframe, one parameter
+per axis of its diagonal gains). Angles are in degrees, as ground stations show them; the gain
 builders convert to the radians the controllers use.
 
 :class:`Params` is sans-IO like the mission transfer: ``handle(msg)`` answers
@@ -21,8 +22,8 @@ A PARAM_SET whose value is NaN, infinite, out of range or fractional for a whole
 parameter changes nothing; the PARAM_VALUE that answers it carries the value in force,
 which is how the protocol says "refused". Every accepted change increments
 :attr:`Params.version`: whoever runs the controller compares it with the version it built
-from and rebuilds with :meth:`Params.locomotion_gains`, :meth:`Params.lelkov_gains` and
-:meth:`Params.path_gains`.
+from and rebuilds with :meth:`Params.locomotion_gains`, :meth:`Params.lelkov_gains`,
+:meth:`Params.path_gains` and :meth:`Params.lyapunov_gains`.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink.control.backstepping import LocomotionGains
+from hexlink.control.lyapunov import LyapunovGains
 from hexlink.control.path import PathGains
 from hexlink.control.route import DEFAULT_ACCEPTANCE_RADIUS_M
 from hexlink.control.trajectory import LelkovGains
@@ -69,9 +71,11 @@ class ParamSpec:
     name : str
         The ``param_id``, at most 16 characters.
     group : str
-        ``"locomotion"``, ``"lelkov"``, ``"path"`` or ``"mission"``.
+        ``"locomotion"``, ``"lelkov"``, ``"path"``, ``"lyapunov"`` or ``"mission"``.
     field : str or None
         The gains dataclass field it sets (None for mission settings).
+    index : int or None
+        For a per-axis field (a 3-tuple), the axis this parameter sets.
     default : float
         In the parameter's own unit (``unit``).
     minimum, maximum : float
@@ -99,6 +103,7 @@ class ParamSpec:
     integer: bool = False
     degrees: bool = False
     zero_is_none: bool = False
+    index: int | None = None
 
     def problem(self, value: float) -> str | None:
         """Why ``value`` cannot be set (one sentence), or None when it can."""
@@ -112,8 +117,10 @@ class ParamSpec:
         return None
 
 
-def _gain_default(gains: object, field: str, degrees: bool = False) -> float:
+def _gain_default(gains: object, field: str, degrees: bool = False, index: int | None = None) -> float:
     value = getattr(gains, field, math.nan)  # NaN: a field the gains no longer have
+    if index is not None and isinstance(value, tuple):
+        value = value[index]
     if value is None:
         return 0.0
     value = float(value)
@@ -123,6 +130,7 @@ def _gain_default(gains: object, field: str, degrees: bool = False) -> float:
 _LOCO = LocomotionGains()
 _LEL = LelkovGains()
 _PATH = PathGains()
+_LYA = LyapunovGains()
 
 
 def _loco(name, field, lo, hi, unit, text, **kw) -> ParamSpec:
@@ -137,6 +145,16 @@ def _lel(name, field, lo, hi, unit, text, **kw) -> ParamSpec:
 def _path(name, field, lo, hi, unit, text, **kw) -> ParamSpec:
     return ParamSpec(name, "path", field, _gain_default(_PATH, field, kw.get("degrees", False)),
                      lo, hi, unit, text, **kw)
+
+
+def _lya(name, field, lo, hi, unit, text, index=None) -> ParamSpec:
+    return ParamSpec(name, "lyapunov", field, _gain_default(_LYA, field, index=index), lo, hi, unit, text,
+                     index=index)
+
+
+def _lya_axes(prefix, field, lo, hi, unit, text, axes) -> tuple[ParamSpec, ...]:
+    return tuple(_lya(f"{prefix}_{axis}", field, lo, hi, unit, f"{text}, {axis} axis", index=i)
+                 for i, axis in enumerate(axes))
 
 
 # Ranges keep each loop well posed (no division by zero, no sign that the derivations of
@@ -201,6 +219,17 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     _path("PATH_APPR_TAU", "approach_tau_s", 0.01, 5.0, "s",
           "time constant of the last approach to a target speed"),
     _path("PATH_SMOOTH_TAU", "smoothing_tau_s", 0.01, 2.0, "s", "reference smoothing filter"),
+    # Seed 001's eq. 29 (omni-hex): K1, K2 diagonal, the attitude potential's bound.
+    *_lya_axes("LYA_K1_POS", "position_stiffness", 0.01, 100.0, "1/s^2",
+               "position stiffness K1 (eq. 29)", "NED"),
+    _lya("LYA_K1_ATT", "attitude_stiffness", 0.01, 100.0, "1/s^2",
+         "attitude stiffness K1 (eq. 29; one value: the bounded potential needs it isotropic)"),
+    *_lya_axes("LYA_K2_VEL", "velocity_damping", 0.01, 100.0, "1/s", "velocity damping K2 (eq. 29)", "NED"),
+    *_lya_axes("LYA_K2_RATE", "rate_damping", 0.01, 100.0, "1/s", "body-rate damping K2 (eq. 29)", "XYZ"),
+    _lya("LYA_GIBBS_MAX", "gibbs_limit", 0.1, 100.0, "",
+         "bound on the Gibbs attitude error |sigma| (tan of half the largest full-stiffness error)"),
+    _lya("LYA_DI_BW", "observer_bandwidth_per_s", 0.1, 100.0, "rad/s",
+         "lyapunov-di: bandwidth of the disturbance estimate"),
     # Mission settings (PX4's names).
     ParamSpec("NAV_ACC_RAD", "mission", None, DEFAULT_ACCEPTANCE_RADIUS_M, 0.05, 50.0, "m",
               "acceptance radius of waypoints that give none"),
@@ -220,7 +249,8 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
 
 # A gain that its dataclass no longer has is left out (tests/test_params.py checks that the
 # table and the dataclasses agree both ways, so drift is caught there, not in flight).
-_GAIN_CLASSES = {"locomotion": LocomotionGains, "lelkov": LelkovGains, "path": PathGains}
+_GAIN_CLASSES = {"locomotion": LocomotionGains, "lelkov": LelkovGains, "path": PathGains,
+                 "lyapunov": LyapunovGains}
 PARAM_SPECS = tuple(
     spec for spec in PARAM_SPECS
     if spec.field is None
@@ -336,12 +366,15 @@ class Params:
     # -- what the controllers and the vehicle read ---------------------------------------
 
     def _gains(self, cls: type, group: str) -> Any:
-        values = {}
+        values: dict[str, Any] = {}
+        axes: dict[str, list[float]] = {}  # per-axis fields, filled from the defaults
         for spec in PARAM_SPECS:
-            if spec.group != group:
+            if spec.group != group or spec.field is None:
                 continue
             value = self._values[spec.name]
-            if spec.zero_is_none and value == 0.0:
+            if spec.index is not None:
+                axes.setdefault(spec.field, list(getattr(cls(), spec.field)))[spec.index] = value
+            elif spec.zero_is_none and value == 0.0:
                 values[spec.field] = None
             elif spec.degrees:
                 values[spec.field] = math.radians(value)
@@ -349,6 +382,7 @@ class Params:
                 values[spec.field] = type(getattr(cls(), spec.field))(value)
             else:
                 values[spec.field] = value
+        values.update({name: tuple(vector) for name, vector in axes.items()})
         return dataclasses.replace(cls(), **values)
 
     def locomotion_gains(self) -> LocomotionGains:
@@ -362,6 +396,10 @@ class Params:
     def path_gains(self) -> PathGains:
         """The path-following loop's gains in force."""
         return self._gains(PathGains, "path")
+
+    def lyapunov_gains(self) -> LyapunovGains:
+        """Seed 001's eq. 29 gains in force (the omni-hex controllers)."""
+        return self._gains(LyapunovGains, "lyapunov")
 
     @property
     def acceptance_radius_m(self) -> float:

@@ -31,7 +31,7 @@ from hexlink.mission.items import MAV_CMD_NAV_WAYPOINT, MAV_CMD_WAYPOINT_USER_1,
 from hexlink.state import VehicleState
 from sim import cli as hexsim_cli
 from sim import run_command
-from sim.closed_loop import RunStatus, fly_omni, negative_thrust_fraction
+from sim.closed_loop import RunConfig, RunStatus, fly_omni, negative_thrust_fraction
 from sim.plots import paper_euler123, plot_run
 from sim.segments import (
     attitude_angles_rad,
@@ -412,3 +412,24 @@ def test_plot_angles_are_the_papers_euler_123():
     for waypoint in make.PAPER_WAYPOINTS:
         ned = make.paper_waypoint_to_ned(waypoint)
         np.testing.assert_allclose(paper_euler123(ned.quaternion), waypoint[3:], atol=1e-12)
+
+
+def test_a_stiffer_vertical_gain_set_as_parameters_climbs_faster():
+    """LYA_K1_POS_D = 4, LYA_K2_VEL_D = 4: the vertical loop's poles move from -1 (double)
+    to -2 (double), so the 2 % settling time of a climb halves (5.8 s -> 2.9 s)."""
+    from hexlink.companion import make_controller
+    from hexlink.params import Params
+
+    waypoints = [Waypoint((0.0, 0.0, -5.0), hold_s=10.0, command=MAV_CMD_NAV_WAYPOINT)]  # hold: settle
+    stiff = Params()
+    assert stiff.set("LYA_K1_POS_D", 4.0) is None and stiff.set("LYA_K2_VEL_D", 4.0) is None
+    settle = {}
+    for name, params in (("default", Params()), ("stiff", stiff)):
+        def factory(wps, params=params):
+            return make_controller(PARAMS, "lyapunov", (0.0, 0.0, 0.0), wps, 0.004, params)
+        result = fly_omni(waypoints, model=PARAMS, config=RunConfig(max_time_s=12.0), controller_factory=factory)
+        t = np.asarray(result.trace.time_s)
+        down = np.asarray(result.trace.position_ned_m)[:, 2]
+        outside = np.flatnonzero(np.abs(down + 5.0) > 0.02 * 5.0)
+        settle[name] = t[outside[-1] + 1]
+    assert settle["stiff"] == pytest.approx(settle["default"] / 2.0, rel=0.1)

@@ -8,13 +8,16 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
+from hexlink.airframe import OmniHexParams
+from hexlink.companion import make_controller, with_params
 from hexlink.control.backstepping import LocomotionGains
+from hexlink.control.lyapunov import LyapunovGains
 from hexlink.control.path import PathGains
 from hexlink.control.trajectory import LelkovGains
 from hexlink.params import PARAM_SPECS, Params, float32
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
-GAINS = {"locomotion": LocomotionGains, "lelkov": LelkovGains, "path": PathGains}
+GAINS = {"locomotion": LocomotionGains, "lelkov": LelkovGains, "path": PathGains, "lyapunov": LyapunovGains}
 
 _tx = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
 _rx = mavlink2.MAVLink(None)
@@ -50,7 +53,7 @@ def test_names_are_unique_and_fit_param_id():
 def test_defaults_build_the_default_gains_and_lie_in_range():
     params = Params()
     built = {"locomotion": params.locomotion_gains(), "lelkov": params.lelkov_gains(),
-             "path": params.path_gains()}
+             "path": params.path_gains(), "lyapunov": params.lyapunov_gains()}
     for group, cls in GAINS.items():
         for field in dataclasses.fields(cls):
             default, value = getattr(cls(), field.name), getattr(built[group], field.name)
@@ -170,3 +173,19 @@ def test_messages_for_another_component_are_ignored():
     assert send(params, param_set("LOC_K2", 3.0, target=(1, 2))) == []
     assert send(params, mavlink2.MAVLink_param_request_list_message(2, 1)) == []
     assert len(send(params, mavlink2.MAVLink_param_request_list_message(1, 0))) == len(PARAM_SPECS)
+
+
+def test_omni_gains_are_one_parameter_per_axis_and_reach_the_controller():
+    params = Params()
+    assert params.lyapunov_gains() == LyapunovGains()  # exactly, sqrt(3) included
+    assert params.set("LYA_K1_POS_D", 4.0) is None and params.set("LYA_K2_RATE_Y", 3.0) is None
+    gains = params.lyapunov_gains()
+    assert gains.position_stiffness == (1.0, 1.0, 4.0) and gains.rate_damping == (2.0, 3.0, 2.0)
+    assert "LYA_K1_POS_D" in params.set("LYA_K1_POS_D", 0.0)  # out of range: refused, kept
+    from hexlink.mission.items import Waypoint
+
+    airframe = OmniHexParams()
+    controller = make_controller(airframe, "lyapunov-di", (0.0, 0.0, 0.0), [Waypoint((0.0, 0.0, -5.0))], 0.004)
+    assert controller.gains == LyapunovGains()
+    rebuilt = with_params(controller, params)
+    assert rebuilt.gains == gains and rebuilt.route == controller.route
