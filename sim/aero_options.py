@@ -18,6 +18,9 @@ from sim.wind import Wind
 __all__ = ["AeroOptionError", "add_arguments", "plant_argv", "refuse_for_omni", "used", "wind"]
 
 
+_GUST_PERIOD_S = 10.0
+
+
 class AeroOptionError(ValueError):
     """A bad aerodynamics option, in one sentence."""
 
@@ -25,11 +28,12 @@ class AeroOptionError(ValueError):
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wind", metavar="N,E,D",
                         help="planar-hex: steady wind, the air's velocity over the ground in NED m/s "
-                             "(so 0,5,0 blows towards the east); the plant's drag acts on airspeed")
+                             "(so 0,5,0 blows towards the east; write --wind=-5,0,0 when it starts "
+                             "with a minus); the plant's drag acts on airspeed")
     parser.add_argument("--gust", metavar="N,E,D",
                         help="planar-hex: amplitude of a sinusoidal gust on top of --wind, NED m/s")
-    parser.add_argument("--gust-period", type=float, default=10.0, metavar="S",
-                        help="period of --gust in seconds (default: %(default)s)")
+    parser.add_argument("--gust-period", type=float, default=None, metavar="S",
+                        help=f"period of --gust in seconds (default: {_GUST_PERIOD_S:g})")
     parser.add_argument("--velocity-products", action="store_true",
                         help="planar-hex: keep the velocity-product terms of seed 000's eq. 5 in the plant "
                              "(DESIGN.md erratum 9; off by default, as the controllers assume)")
@@ -38,15 +42,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def used(args: argparse.Namespace) -> list[str]:
     """The options given (empty: the calm plant without velocity products)."""
     flags = [("--wind", args.wind is not None), ("--gust", args.gust is not None),
-             ("--velocity-products", args.velocity_products)]
+             ("--gust-period", args.gust_period is not None), ("--velocity-products", args.velocity_products)]
     return [flag for flag, given in flags if given]
 
 
 def wind(args: argparse.Namespace) -> Wind:
     """The :class:`Wind` the options describe; :class:`AeroOptionError` for a bad one."""
-    if not (math.isfinite(args.gust_period) and args.gust_period > 0.0):
+    period = _GUST_PERIOD_S if args.gust_period is None else args.gust_period
+    if args.gust_period is not None and args.gust is None:
+        raise AeroOptionError("--gust-period is the period of --gust: give --gust N,E,D too")
+    if not (math.isfinite(period) and period > 0.0):
         raise AeroOptionError("--gust-period must be a positive number of seconds")
-    return Wind(_vector(args.wind, "--wind"), _vector(args.gust, "--gust"), args.gust_period)
+    return Wind(_vector(args.wind, "--wind"), _vector(args.gust, "--gust"), period)
 
 
 def refuse_for_omni(args: argparse.Namespace) -> None:
@@ -63,7 +70,9 @@ def plant_argv(args: argparse.Namespace) -> list[str]:
     if args.wind is not None:
         argv.append(f"--wind={args.wind}")
     if args.gust is not None:
-        argv += [f"--gust={args.gust}", f"--gust-period={args.gust_period!r}"]
+        argv.append(f"--gust={args.gust}")
+    if args.gust_period is not None:
+        argv.append(f"--gust-period={args.gust_period!r}")
     if args.velocity_products:
         argv.append("--velocity-products")
     return argv

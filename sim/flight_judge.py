@@ -7,7 +7,7 @@ A :class:`FlightJudge` is fed every state before the controller sees it
 over, with a :class:`RunStatus` and the reason in words, as rotorpy's runs end:
 
 * completed: the controller says the mission is done;
-* stuck: no new waypoint for ``stuck_after_s`` (plus the longest hold; never in timed mode);
+* stuck: no new waypoint for ``stuck_after_s`` plus the longest hold (never in timed mode);
 * diverged: planar, tilt past ``max_tilt_rad`` or a non-finite state; omni (which may fly
   at any attitude), a non-finite state, a speed or a body rate past its limit;
 * timeout: the mission did not end in ``max_time_s`` of sim time (by default 60 s plus
@@ -181,8 +181,8 @@ class FlightJudge:
             limit = config.max_time_s or 60.0 + 4.0 * length + sum(route.hold_s)
             self.stuck_after_s = config.stuck_after_s + max(route.hold_s)
         else:
-            limit = config.max_time_s or 60.0 + 4.0 * length / 1.0
-            self.stuck_after_s = config.stuck_after_s
+            limit = config.max_time_s or 60.0 + 4.0 * length / 1.0 + sum(route.hold_s)
+            self.stuck_after_s = config.stuck_after_s + max(route.hold_s)
         self.max_time_s = start_time_s + limit
         self.status = RunStatus.TIMEOUT
         self.reason = f"the mission did not end within {limit:.0f} s of sim time"

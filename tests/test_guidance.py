@@ -10,7 +10,8 @@ from hexlink.control.trajectory import LelkovGains, initial_guidance_memory, lel
 from hexlink.geometry import euler_to_quat
 from hexlink.mission.items import Waypoint
 from hexlink.state import VehicleState
-from sim.closed_loop import RunStatus, fly_planar
+from sim.closed_loop import RunConfig, RunStatus, fly_planar
+from sim.wind import Wind
 
 
 def state_at(position, velocity=(0.0, 0.0, 0.0), yaw=0.0, t=0.0):
@@ -97,3 +98,24 @@ def test_heading_waypoints_across_pi_turn_the_short_way(controller):
     # After reaching 170 deg it goes on through 180 deg: never back below 150 deg.
     later = [y for y in yaws[i170:] if y > 0]
     assert min(later) > math.radians(150)
+
+
+@pytest.mark.parametrize("controller", ["lelkov", "path"])
+def test_a_hold_at_the_last_waypoint_is_not_restarted_by_a_gust(controller):
+    # A 5 cm radius in a gusty 12 m/s wind: path used to start the hold afresh whenever the
+    # gust carried the vehicle out of the radius as the hold ended (stuck at 60 s).
+    gusty = RunConfig(wind=Wind((0.0, 12.0, 0.0), (6.0, 6.0, 2.0), 2.0))
+    last = {"acceptance_radius_m": 0.05}
+    plain = fly_planar([Waypoint((0, 0, -5)), Waypoint((5, 0, -5), **last)], controller, config=gusty)
+    held = fly_planar([Waypoint((0, 0, -5)), Waypoint((5, 0, -5), hold_s=2.0, **last)], controller, config=gusty)
+    assert held.status is RunStatus.COMPLETED, held.reason
+    assert held.flight_time_s < plain.flight_time_s + 2.0 + 1.0
+
+
+@pytest.mark.parametrize("controller", ["lelkov", "path"])
+def test_holds_count_in_the_stall_and_time_limits(controller):
+    # 60 s without a new waypoint is "stuck", 60 s + 4 s/m the time limit: holds add to both.
+    long_hold = fly_planar([Waypoint((0, 0, -5), hold_s=70.0), Waypoint((3, 0, -5))], controller)
+    assert long_hold.status is RunStatus.COMPLETED, long_hold.reason
+    many = [Waypoint((3.0 * i, 0, -5), hold_s=25.0) for i in range(5)]
+    assert fly_planar(many, controller).status is RunStatus.COMPLETED

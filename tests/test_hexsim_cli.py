@@ -74,6 +74,7 @@ def wp(lat, lon, alt, command=16):
         (lambda t: ["run", TEST1, "--wind", "0,nan,0"], ["--wind"]),
         (lambda t: ["run", TEST1, "--gust", "a,b,c"], ["--gust"]),
         (lambda t: ["run", TEST1, "--gust", "0,1,0", "--gust-period", "0"], ["--gust-period"]),
+        (lambda t: ["run", TEST1, "--gust-period", "4"], ["--gust-period", "--gust N,E,D"]),
         (lambda t: ["run", str(MISSIONS / "seed001_mission.plan"), "--airframe", "omni-hex", "--wind", "0,5,0"],
          ["--wind", "omni-hex"]),
         (lambda t: ["run", str(MISSIONS / "seed001_mission.plan"), "--airframe", "omni-hex",

@@ -208,9 +208,11 @@ def _vehicle_arrived(route: Route, index: int, pn: float, pe: float, pd: float) 
 def _advance(plan: PathPlan, memory: PathMemory, pn: float, pe: float, pd: float, lag: float, now_s: float):
     """Progress: the reference passes vertices; the vehicle must keep up, and holds wait.
 
-    A hold, once started, is waited out whatever the reference does meanwhile: resting on
-    the vertex, it may settle a rounding error short of the leg's end, and re-testing the
-    arrival then held the vehicle there for ever.
+    A hold, once started, is waited out whatever the reference does meanwhile (resting on
+    the vertex, it may settle a rounding error short of the leg's end: re-testing its
+    arrival held the vehicle there for ever), and once over it stays over: at the last
+    vertex it ends the mission as soon as the vehicle is there (restarting it there, when a
+    gust had carried the vehicle out of a small radius, held it for ever too).
 
     Returns (index, done, hold_until_s, leg_yaw_start).
     """
@@ -224,26 +226,27 @@ def _advance(plan: PathPlan, memory: PathMemory, pn: float, pe: float, pd: float
         if index == route.last and hold <= 0.0 and _vehicle_arrived(route, index, pn, pe, pd):
             done = True
             break
-        if hold_until < 0.0:  # not holding yet: the reference must be there, the vehicle close
+        if hold_until < 0.0:  # not holding yet: the reference must be there
             if length > 0.0:
                 s_ref = (p_ref[0] - a[0]) * t[0] + (p_ref[1] - a[1]) * t[1] + (p_ref[2] - a[2]) * t[2]
                 if s_ref < plan.arrive_m[index]:
                     break
             elif not _within(route, index, pn, pe, pd, route.radius_m[index]):
                 break
-            if lag > gains.max_lag_m:
-                break
+        if lag > gains.max_lag_m:  # holding or not, the vehicle must keep up
+            break
         if hold > 0.0:
             if hold_until < 0.0:
                 hold_until = now_s + hold
             if now_s < hold_until:
                 break
-        hold_until = -1.0
         if index == route.last:
-            if not _within(route, index, pn, pe, pd, route.radius_m[index]):
-                break
+            if not _vehicle_arrived(route, index, pn, pe, pd):
+                break  # hold_until stays: the hold is over, the vehicle not there yet
+            hold_until = -1.0
             done = True
         else:
+            hold_until = -1.0
             index += 1
             leg_yaw_start = memory.yaw_ref
     return index, done, hold_until, leg_yaw_start
