@@ -44,6 +44,7 @@ from hexlink.control.route import DEFAULT_ACCEPTANCE_RADIUS_M
 from hexlink.control.trajectory import LelkovGains
 
 __all__ = [
+    "AIRFRAME_GAIN_GROUPS",
     "LINK_LOSS_ACTIONS",
     "PARAM_SPECS",
     "ParamEvent",
@@ -261,6 +262,11 @@ assert len(_SPEC_BY_NAME) == len(PARAM_SPECS), "duplicate parameter names"
 assert all(len(spec.name) <= _PARAM_ID_LEN for spec in PARAM_SPECS), "param_id too long"
 
 
+# The gain groups each airframe's controllers read: a vehicle serves those and the mission
+# settings, as PX4 lists only the parameters of the modules it runs.
+AIRFRAME_GAIN_GROUPS = {"planar-hex": ("locomotion", "lelkov", "path"), "omni-hex": ("lyapunov",)}
+
+
 def float32(value: float) -> float:
     """``value`` rounded to the nearest float32, as PARAM_VALUE carries it."""
     try:
@@ -286,6 +292,10 @@ class Params:
         Starting values by name (a bad name or value raises ``ValueError``).
     system_id, component_id : int
         Ours: requests addressed to another system or component are ignored.
+    airframe_kind : str, optional
+        Serve only the gains of this airframe's controllers (:data:`AIRFRAME_GAIN_GROUPS`)
+        and the mission settings; None serves every parameter (log replay, tests). The gain
+        builders work either way (a group not served keeps its defaults).
 
     Attributes
     ----------
@@ -301,11 +311,18 @@ class Params:
         overrides: Mapping[str, float] | None = None,
         system_id: int = 1,
         component_id: int = 1,
+        airframe_kind: str | None = None,
     ) -> None:
         self.system_id = system_id
         self.component_id = component_id
         self.version = 0
         self.events: list[ParamEvent] = []
+        if airframe_kind is not None and airframe_kind not in AIRFRAME_GAIN_GROUPS:
+            raise ValueError(f"unknown airframe kind {airframe_kind!r}; expected one of "
+                             f"{', '.join(AIRFRAME_GAIN_GROUPS)}")
+        groups = None if airframe_kind is None else {*AIRFRAME_GAIN_GROUPS[airframe_kind], "mission"}
+        self._specs = tuple(spec for spec in PARAM_SPECS if groups is None or spec.group in groups)
+        self._served = {spec.name: spec for spec in self._specs}
         self._values = {spec.name: spec.default for spec in PARAM_SPECS}
         for name, value in (overrides or {}).items():
             reason = self.set(name, value)
@@ -323,8 +340,8 @@ class Params:
 
     @property
     def names(self) -> tuple[str, ...]:
-        """Every parameter name, in index order."""
-        return tuple(spec.name for spec in PARAM_SPECS)
+        """Every parameter served, in index order."""
+        return tuple(spec.name for spec in self._specs)
 
     def spec(self, name: str) -> ParamSpec:
         """The :class:`ParamSpec` of ``name`` (``KeyError`` if there is none)."""
@@ -339,7 +356,7 @@ class Params:
 
         Setting the value already in force succeeds without changing :attr:`version`.
         """
-        spec = _SPEC_BY_NAME.get(name)
+        spec = self._served.get(name)
         if spec is None:
             reason = f"there is no parameter {name!r}"
             self.events.append(("refused", name, reason))
@@ -449,7 +466,7 @@ class Params:
         """PARAM_VALUE of ``name`` as it stands."""
         index = self.names.index(name)
         return mavlink2.MAVLink_param_value_message(
-            name.encode("ascii"), float32(self._values[name]), _REAL32, len(PARAM_SPECS), index
+            name.encode("ascii"), float32(self._values[name]), _REAL32, len(self._specs), index
         )
 
     def handle(self, msg: mavlink2.MAVLink_message) -> list[mavlink2.MAVLink_message]:
@@ -476,19 +493,19 @@ class Params:
     def _on_request_read(self, msg: Any) -> list:
         index = msg.param_index
         if index >= 0:
-            if index >= len(PARAM_SPECS):
+            if index >= len(self._specs):
                 self.events.append(("refused", f"#{index}", f"there is no parameter {index}"))
                 return []
-            return [self.value_message(PARAM_SPECS[index].name)]
+            return [self.value_message(self._specs[index].name)]
         name = _param_name(msg.param_id)
-        if name not in _SPEC_BY_NAME:
+        if name not in self._served:
             self.events.append(("refused", name, f"there is no parameter {name!r}"))
             return []
         return [self.value_message(name)]
 
     def _on_set(self, msg: Any) -> list:
         name = _param_name(msg.param_id)
-        if name not in _SPEC_BY_NAME:
+        if name not in self._served:
             self.events.append(("refused", name, f"there is no parameter {name!r}"))
             return []
         # The value arrives as float32 and is stored as such, so reading it back returns

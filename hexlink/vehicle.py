@@ -400,7 +400,7 @@ class Vehicle:
         self.component_id = component_id
         self.require_signing = require_signing
         self.params = params if params is not None else Params(
-            system_id=system_id, component_id=component_id)
+            system_id=system_id, component_id=component_id, airframe_kind=airframe_kind)
         if link_loss_action is not None:
             self.params.set_link_loss_action(link_loss_action)
             self.params.pop_events()

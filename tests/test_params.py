@@ -189,3 +189,15 @@ def test_omni_gains_are_one_parameter_per_axis_and_reach_the_controller():
     assert controller.gains == LyapunovGains()
     rebuilt = with_params(controller, params)
     assert rebuilt.gains == gains and rebuilt.route == controller.route
+
+
+def test_a_vehicle_serves_its_own_airframes_gains_and_the_mission_settings():
+    for kind, mine, other in (("planar-hex", "LOC_K2", "LYA_K1_ATT"), ("omni-hex", "LYA_K1_ATT", "PATH_CRUISE")):
+        params = Params(airframe_kind=kind)
+        assert mine in params.names and "NAV_ACC_RAD" in params.names and other not in params.names
+        values = send(params, mavlink2.MAVLink_param_request_list_message(1, 1))
+        assert {v.param_count for v in values} == {len(params.names)} and len(values) == len(params.names)
+        assert send(params, param_set(other, 1.0)) == []  # unknown here: no answer, as the protocol says
+        assert params.pop_events()[-1] == ("refused", other, f"there is no parameter {other!r}")
+    with pytest.raises(ValueError, match="unknown airframe kind"):
+        Params(airframe_kind="quadcopter")

@@ -129,7 +129,7 @@ def test_mavlogdump_reads_golden_log(flight):
                           text=True, timeout=60, check=False)
     assert done.returncode == 0, done.stderr
     assert f"hexlink airframe={flight.airframe} controller={flight.controller}" in done.stdout
-    assert "PARAM_VALUE {param_id : LOC_K2" in done.stdout and "HOME_POSITION" in done.stdout
+    assert "PARAM_VALUE {param_id : NAV_ACC_RAD" in done.stdout and "HOME_POSITION" in done.stdout
     assert done.stdout.count("HIL_ACTUATOR_CONTROLS") >= expected["replay"]["steps"]
 
 
