@@ -1,4 +1,4 @@
-"""Build hook: compiles hexlink's control laws (and the planar plant) to C with mypyc.
+"""Build hook: compiles hexlink's control laws (and the plants' physics) to C with mypyc.
 
 The controllers are plain-float Python written out per axis; in CPython one step of
 ``path`` costs about 15 us, over the 10 us target. mypyc turns the same typed source into
@@ -41,11 +41,12 @@ COMPILED_MODULES = [
     "hexlink/control/lyapunov.py",
     "hexlink/control/omni_allocation.py",
     "hexlink/control/omni.py",
-    # The planar plant's physics: the 1 kHz inner loop of hexsim run and the SITL plant.
+    # The plants' physics: the 1 kHz inner loop of hexsim run and the SITL plant.
     "sim/integrate.py",
     "sim/motors.py",
     "sim/wind.py",
     "sim/planar_hex.py",
+    "sim/omni_hex.py",
 ]
 
 

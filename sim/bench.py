@@ -85,7 +85,7 @@ def planar_benchmarks(quick: bool = False) -> dict:
     result = fly_planar(_test4_waypoints(), "path")
     return {
         "controller_build": build_kind(),
-        "plant_build": build_kind(["sim.integrate", "sim.motors", "sim.wind", "sim.planar_hex"]),
+        "plant_build": build_kind(["sim.integrate", "sim.motors", "sim.wind", "sim.planar_hex", "sim.omni_hex"]),
         "controller_us": {
             "lelkov": round(_controller_step_us("lelkov", steps), 2),
             "path": round(_controller_step_us("path", steps), 2),

@@ -131,6 +131,16 @@ def wrench_from_thrusts(
     return force, torque
 
 
+# What the derivative multiplies: arm (m), k = k_tau / k_f (m), 1 / m (1/kg), g (m/s^2),
+# J diagonal (kg m^2). Read from the airframe once per step, not four times.
+_Constants = tuple[float, float, float, float, float, float, float]
+
+
+def _constants(params: OmniHexParams) -> _Constants:
+    return (params.arm_m, params.torque_coeff / params.thrust_coeff, 1.0 / params.mass_kg,
+            params.gravity_mps2, params.inertia_x_kgm2, params.inertia_y_kgm2, params.inertia_z_kgm2)
+
+
 def derivative(t: float, x: Sequence[float], u: Sequence[float], params: OmniHexParams) -> list[float]:
     """State derivative of eqs. 10-13 in NED/FRD (python-control shape).
 
@@ -148,12 +158,21 @@ def derivative(t: float, x: Sequence[float], u: Sequence[float], params: OmniHex
     eq. 12 is ``dq/dt = q (0, w) / 2`` (the active form of ``dD/dt = -[w x] D``), eq. 13 is
     ``dw/dt = J^-1 (tau - w x J w)``.
     """
+    return _derivative(t, x if isinstance(x, list) else list(x), _thrusts6(u), _constants(params))
+
+
+def _thrusts6(u: Sequence[float]) -> tuple[float, float, float, float, float, float]:
+    f1, f2, f3, f4, f5, f6 = u
+    return f1, f2, f3, f4, f5, f6
+
+
+def _derivative(
+    t: float, x: list[float], u: tuple[float, float, float, float, float, float], c: _Constants
+) -> list[float]:
+    """:func:`derivative` with the airframe's numbers flattened (:func:`_constants`)."""
     _, _, _, vn, ve, vd, qw, qx, qy, qz, p, q, r = x
     f1, f2, f3, f4, f5, f6 = u
-    arm = params.arm_m
-    k = params.torque_coeff / params.thrust_coeff
-    inv_m = 1.0 / params.mass_kg
-    jx, jy, jz = params.inertia_x_kgm2, params.inertia_y_kgm2, params.inertia_z_kgm2
+    arm, k, inv_m, gravity, jx, jy, jz = c
     # FRD wrench, the same terms as wrench_from_thrusts (inlined: this runs 4x per step).
     d12, d34, d56 = f1 - f2, f3 - f4, f5 - f6
     fx, fy, fz = f3 + f4, -(f5 + f6), -(f1 + f2)
@@ -166,7 +185,7 @@ def derivative(t: float, x: Sequence[float], u: Sequence[float], params: OmniHex
     cz = 2.0 * (qx * fy - qy * fx)
     an = (fx + qw * cx + qy * cz - qz * cy) * inv_m
     ae = (fy + qw * cy + qz * cx - qx * cz) * inv_m
-    ad = (fz + qw * cz + qx * cy - qy * cx) * inv_m + params.gravity_mps2
+    ad = (fz + qw * cz + qx * cy - qy * cx) * inv_m + gravity
     # Euler's equation with a diagonal inertia: J w x ... written per axis.
     hx, hy, hz = jx * p, jy * q, jz * r
     return [
@@ -240,7 +259,8 @@ def step(t: float, x: Sequence[float], u: Sequence[float], params: OmniHexParams
     """
     if x[2] >= 0.0 and not any(x[3:6]) and not any(x[10:13]) and not _lifting(x, u, params):
         return apply_ground(x, u, params)
-    y = apply_ground(rk4_step(derivative, t, x if isinstance(x, list) else list(x), u, params, dt), u, params)
+    state = x if isinstance(x, list) else list(x)
+    y = apply_ground(rk4_step(_derivative, t, state, _thrusts6(u), _constants(params), dt), u, params)
     qw, qx, qy, qz = y[6], y[7], y[8], y[9]
     inv = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     y[6], y[7], y[8], y[9] = qw * inv, qx * inv, qy * inv, qz * inv
