@@ -72,9 +72,10 @@ ROTOR_ARMS_PAPER = (
 
 
 def clamp_thrusts(u: Sequence[float], params: OmniHexParams) -> list[float]:
-    """Clamp six signed rotor thrusts (N) to ``[thrust_min_n, thrust_max_n]`` (+-6 N)."""
+    """Clamp six signed rotor thrusts (N) to ``[thrust_min_n, thrust_max_n]`` (+-6 N); a NaN
+    becomes 0 (the rotor stopped): one bad command must never reach the integrator."""
     lo, hi = params.thrust_min_n, params.thrust_max_n
-    return [hi if f > hi else lo if f < lo else float(f) for f in u]
+    return [hi if f > hi else lo if f < lo else 0.0 if math.isnan(f) else float(f) for f in u]
 
 
 def rotor_speed_to_thrust(speed_radps: float, params: OmniHexParams) -> float:

@@ -189,6 +189,7 @@ def test_reversible_rotor_model_round_trips_with_sign():
         assert math.copysign(1.0, w) == math.copysign(1.0, f)
         assert rotor_speed_to_thrust(w, PARAMS) == pytest.approx(f, abs=1e-12)
     assert clamp_thrusts([7.0, -7.0, 1.0, -1.0, 6.0, -6.5], PARAMS) == [6.0, -6.0, 1.0, -1.0, 6.0, -6.0]
+    assert clamp_thrusts([math.nan, 1.0, 1.0, 1.0, 1.0, 1.0], PARAMS)[0] == 0.0
 
 
 @pytest.mark.parametrize("lift_fraction", [0.0, 0.5, 1.0])
