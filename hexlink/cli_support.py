@@ -13,7 +13,15 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["Subcommand", "UserError", "console_command", "run_cli"]
+__all__ = [
+    "Subcommand",
+    "UserError",
+    "add_flight_output_arguments",
+    "clear_progress",
+    "console_command",
+    "run_cli",
+    "show_progress",
+]
 
 
 def console_command(script: str, module: str) -> list[str]:
@@ -23,6 +31,24 @@ def console_command(script: str, module: str) -> list[str]:
     packages instead of the installed ones this process uses."""
     exe = Path(sys.executable).with_name(script)
     return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
+
+
+def add_flight_output_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--json`` and ``--max-time``, as ``hexsim run`` and ``hexlink sitl`` both take them."""
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object as the last stdout line instead of the summary")
+    parser.add_argument("--max-time", type=float, metavar="S",
+                        help="give up after S seconds of sim time (default: from the route length)")
+
+
+def show_progress(t_s: float, reached: int, total: int) -> None:
+    """A flight's progress on one stderr line, rewritten in place (``progress`` hooks)."""
+    print(f"\r  t = {t_s:7.1f} s   waypoint {min(reached + 1, total)} of {total}", end="", file=sys.stderr)
+
+
+def clear_progress() -> None:
+    """Blank the progress line before the summary."""
+    print("\r" + " " * 50 + "\r", end="", file=sys.stderr)
 
 
 class UserError(Exception):

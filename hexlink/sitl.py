@@ -40,7 +40,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from hexlink.airframe import Airframe, OmniHexParams
-from hexlink.cli_support import UserError, console_command
+from hexlink.cli_support import (
+    UserError,
+    add_flight_output_arguments,
+    clear_progress,
+    console_command,
+    show_progress,
+)
 from hexlink.companion import (
     Companion,
     StepRecord,
@@ -443,10 +449,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--signing-key", metavar="FILE",
                         help="MAVLink 2 signing: a file holding the passphrase (key = its SHA-256, as MAVProxy's); "
                              "everything sent is signed, unsigned changing messages are refused")
-    parser.add_argument("--json", action="store_true",
-                        help="print one JSON object as the last stdout line instead of the summary")
-    parser.add_argument("--max-time", type=float, metavar="S",
-                        help="give up after S seconds of sim time (default: from the route length)")
+    add_flight_output_arguments(parser)
     from sim import aero_options  # the plant's wind and velocity-product options
 
     aero_options.add_arguments(parser)
@@ -507,17 +510,14 @@ def _fly_command(args, airframe: Airframe, options: SitlOptions, should_stop) ->
         raise UserError(str(exc)) from None
     controller = args.controller or default_controller(airframe)
 
-    def progress(t_s: float, reached: int, total: int) -> None:
-        print(f"\r  t = {t_s:7.1f} s   waypoint {min(reached + 1, total)} of {total}", end="", file=sys.stderr)
-
     run_ = fly_sitl(mission, airframe, args.airframe, controller, options,
-                    progress=None if args.json else progress, config=RunConfig(max_time_s=args.max_time),
+                    progress=None if args.json else show_progress, config=RunConfig(max_time_s=args.max_time),
                     should_stop=should_stop)
     result = run_.result
     if args.json:
         print(json.dumps(result.summary_dict()))
     else:
-        print("\r" + " " * 50 + "\r", end="", file=sys.stderr)
+        clear_progress()
         print(_summary_text(result, args, controller, options))
     return 0 if result.status.value == "completed" else 1
 

@@ -12,11 +12,15 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
 from hexlink.airframe import AirframeError, OmniHexParams, PlanarHexParams, load_airframe
-from hexlink.cli_support import UserError
+from hexlink.cli_support import (
+    UserError,
+    add_flight_output_arguments,
+    clear_progress,
+    show_progress,
+)
 from hexlink.control.omni import OMNI_CONTROLLERS
 from hexlink.control.planar import PLANAR_CONTROLLERS
 from hexlink.mission.files import load_mission
@@ -53,10 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plot", metavar="FILE.png",
                         help="draw the run to FILE.png (planar: path, offset, thrusts; omni: position, "
                              "attitude, force and torque against time)")
-    parser.add_argument("--json", action="store_true",
-                        help="print one JSON object as the last stdout line instead of the summary")
-    parser.add_argument("--max-time", type=float, metavar="S",
-                        help="give up after S seconds of sim time (default: from the route length)")
+    add_flight_output_arguments(parser)
 
 
 def _load_waypoints(path: str, attitude_items: bool, minimum: int):
@@ -121,10 +122,7 @@ def run_mission(args: argparse.Namespace) -> tuple[RunResult, str]:
                        plant_mass_scale=args.plant_mass_scale, plant_inertia_scale=args.plant_inertia_scale,
                        wind=aero_options.wind(args), velocity_product_terms=args.velocity_products)
 
-    def progress(t_s: float, reached: int, total: int) -> None:
-        print(f"\r  t = {t_s:7.1f} s   waypoint {min(reached + 1, total)} of {total}", end="", file=sys.stderr)
-
-    report = None if args.json else progress
+    report = None if args.json else show_progress
     if kind == "omni-hex":
         waypoints = _load_waypoints(args.mission, attitude_items=True, minimum=1)
         result = fly_omni(waypoints, controller, airframe, config, report, args.timed)
@@ -133,7 +131,7 @@ def run_mission(args: argparse.Namespace) -> tuple[RunResult, str]:
         waypoints = _load_waypoints(args.mission, attitude_items=False, minimum=2)
         result = fly_planar(waypoints, controller, airframe, config, report)
     if not args.json:
-        print("\r" + " " * 50 + "\r", end="", file=sys.stderr)
+        clear_progress()
     return result, controller
 
 
