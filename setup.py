@@ -31,7 +31,7 @@ from setuptools.errors import CCompilerError, CompileError, ExecError, LinkError
 COMPILED_MODULES = [
     "hexlink/geometry.py",
     "hexlink/state.py",
-    "hexlink/control/frozen.py",
+    "hexlink/pickling.py",
     "hexlink/control/backstepping.py",
     "hexlink/control/mixer.py",
     "hexlink/control/route.py",

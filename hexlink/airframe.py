@@ -20,6 +20,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Union
 
+from hexlink.errors import HexlinkError
+
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - exercised on 3.10 only
@@ -37,7 +39,7 @@ __all__ = [
 AIRFRAME_NAMES = ("planar-hex", "omni-hex")
 
 
-class AirframeError(ValueError):
+class AirframeError(HexlinkError, ValueError):
     """An airframe name or file that cannot be used; the message is one sentence."""
 
 

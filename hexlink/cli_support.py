@@ -13,9 +13,10 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from hexlink.errors import HexlinkError
+
 __all__ = [
     "Subcommand",
-    "UserError",
     "add_flight_output_arguments",
     "clear_progress",
     "console_command",
@@ -51,10 +52,6 @@ def clear_progress() -> None:
     print("\r" + " " * 50 + "\r", end="", file=sys.stderr)
 
 
-class UserError(Exception):
-    """An error the user caused and can fix; printed as one sentence, exit status 2."""
-
-
 class Subcommand:
     """A subcommand: its name, the module that implements it, and a one-line help."""
 
@@ -82,7 +79,7 @@ def run_cli(prog: str, description: str, commands: Sequence[Subcommand], argv: S
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)
-    except UserError as exc:
+    except HexlinkError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -50,11 +50,11 @@ import time
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
-from hexlink.airframe import Airframe, AirframeError, OmniHexParams, load_airframe
-from hexlink.cli_support import UserError
+from hexlink.airframe import Airframe, OmniHexParams, load_airframe
 from hexlink.control.planar import PLANAR_CONTROLLERS, PlanarController
 from hexlink.control.route import build_route
-from hexlink.flight_plan import FlightPlan, FlightProgress, PlanKind, VehicleProtocol
+from hexlink.errors import UserError
+from hexlink.flight_plan import FlightPlan, FlightProgress, PlanKind, VehicleProtocol, Waypoint
 from hexlink.link import (
     DEFAULT_HOST,
     GCS_PORT,
@@ -67,7 +67,8 @@ from hexlink.link import (
     parse_address,
 )
 from hexlink.log_preamble import params_marker_messages, plan_marker_messages, preamble_messages
-from hexlink.mission.items import Mission, MissionError, Waypoint, mission_to_waypoints
+from hexlink.mission.items import Mission
+from hexlink.navigation import mission_to_waypoints
 from hexlink.params import Params
 from hexlink.state import VehicleState
 from hexlink.tlog import TlogWriter
@@ -645,10 +646,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def load_airframe_or_fail(name: str) -> Airframe:
-    try:
-        return load_airframe(name)
-    except AirframeError as exc:
-        raise UserError(str(exc)) from None
+    return load_airframe(name)
 
 
 def open_gcs_link(port: int, signing_key: bytes | None = None, host: str = DEFAULT_HOST) -> UdpEndpoint:
@@ -676,11 +674,9 @@ def run(args: argparse.Namespace) -> int:
     if args.mission:
         from hexlink.mission.files import load_mission
 
-        try:
-            mission = load_mission(args.mission)
-            mission_to_waypoints(mission, attitude_items=isinstance(airframe, OmniHexParams))
-        except MissionError as exc:
-            raise UserError(str(exc)) from None
+        mission = load_mission(args.mission)
+        # Refused here in one sentence, not at the first state: the vehicle checks it again.
+        mission_to_waypoints(mission, attitude_items=isinstance(airframe, OmniHexParams))
     stop = {"now": False}
 
     def on_signal(signum, frame) -> None:
@@ -723,10 +719,7 @@ class _MissionStarter:
         self.vehicle = vehicle
         self.started = False
         self.refusal: str | None = None
-        try:
-            vehicle.load_mission(mission)
-        except MissionError as exc:
-            raise UserError(str(exc)) from None
+        vehicle.load_mission(mission)
 
     def __call__(self, state: VehicleState, now_s: float) -> None:
         if self.started:

@@ -1,9 +1,11 @@
 """The contract between the vehicle state machine and whatever runs the controller.
 
 The vehicle (modes, arming, mission progress; :mod:`hexlink.vehicle`) decides *what* to fly
-and says it as a :class:`FlightPlan`; the companion (or any other runner) decides *how*,
-with the chosen controller, and reports back a :class:`FlightProgress`. Both are values, so
-either side can be driven alone in tests.
+and says it as a :class:`FlightPlan` of :class:`Waypoint` values; the companion (or any
+other runner) decides *how*, with the chosen controller, and reports back a
+:class:`FlightProgress`. All three are values, so either side can be driven alone in tests.
+The control laws read waypoints and nothing else of a mission: this module is the whole
+vocabulary they share with the vehicle (docs/architecture.md, the import rules).
 
 A plan is flown from wherever the vehicle is when its ``epoch`` starts: the runner builds a
 new route (start = current position, then ``waypoints``) each time ``epoch`` changes, and
@@ -14,12 +16,41 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
-from hexlink.mission.items import Mission, Waypoint
 from hexlink.state import VehicleState
 
-__all__ = ["IDLE_PLAN", "FlightPlan", "FlightProgress", "PlanKind", "VehicleProtocol"]
+if TYPE_CHECKING:  # the vehicle's side of the contract only; the control laws never see it
+    from hexlink.mission.items import Mission
+
+__all__ = ["IDLE_PLAN", "FlightPlan", "FlightProgress", "PlanKind", "VehicleProtocol", "Waypoint"]
+
+_MAV_CMD_NAV_WAYPOINT = 16  # MAVLink's MAV_CMD_NAV_WAYPOINT (hexlink.mission.items names them all)
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """A target the controllers fly to, in NED metres about home and radians.
+
+    ``yaw_rad`` None keeps the heading the vehicle has; ``acceptance_radius_m`` None uses
+    the controller's default; ``roll_rad``/``pitch_rad`` are only set by attitude items
+    (seed 001); ``speed_mps`` None keeps the cruise speed in force. ``command`` and ``seq``
+    say which mission item the waypoint flies (seq -1: one the vehicle made up, such as a
+    hold point). ``landing`` is True for the touchdown point of a landing (a NAV_LAND, a
+    return, a mission that ends on the ground): the vehicle reports LANDING while it is
+    the target and the land detector may then disarm.
+    """
+
+    position_ned_m: tuple[float, float, float]
+    yaw_rad: float | None = None
+    hold_s: float = 0.0
+    acceptance_radius_m: float | None = None
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    speed_mps: float | None = None
+    command: int = _MAV_CMD_NAV_WAYPOINT
+    seq: int = 0
+    landing: bool = False
 
 
 class PlanKind:

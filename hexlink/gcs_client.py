@@ -10,7 +10,7 @@ Retries follow MAVSDK's: a command is sent up to four times 0.5 s apart (``confi
 (five times) until the first request comes, then follows the vehicle's requests, which
 the vehicle itself repeats; a download repeats each request every 0.5 s, five times.
 When the vehicle stays silent the operation ends in :class:`GcsTimeout`, a
-:class:`~hexlink.cli_support.UserError` whose message is one sentence.
+:class:`~hexlink.errors.UserError` whose message is one sentence.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from hexlink.cli_support import UserError
+from hexlink.errors import UserError
 from hexlink.link import DEFAULT_HOST, UdpEndpoint
 from hexlink.mission.items import MissionItem
 from hexlink.mission.transfer import item_from_message, item_to_message

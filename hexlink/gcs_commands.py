@@ -18,10 +18,10 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from hexlink.cli_support import UserError
+from hexlink.errors import UserError
 from hexlink.gcs_client import DEFAULT_VEHICLE, GcsClient, parse_address, result_name
 from hexlink.mission.files import PLAN_SUFFIXES, WPL_SUFFIXES, load_mission, save_mission
-from hexlink.mission.items import Mission, MissionError
+from hexlink.mission.items import Mission
 from hexlink.signing import load_signing_key
 
 __all__ = ["COMMAND_NAMES", "add_arguments", "run"]
@@ -149,10 +149,7 @@ def _mission(args: argparse.Namespace) -> int:
 
 def _upload(args: argparse.Namespace) -> int:
     path = args.file
-    try:
-        mission = load_mission(path)
-    except MissionError as exc:
-        raise UserError(str(exc)) from None
+    mission = load_mission(path)
     tty = sys.stderr.isatty()
 
     def progress(sent: int, total: int) -> None:
@@ -179,9 +176,6 @@ def _download(args: argparse.Namespace) -> int:
     with _connected(args) as client:
         items = client.download_mission()
         home = client.home()
-    try:
-        save_mission(Mission(items, home), output)
-    except MissionError as exc:
-        raise UserError(str(exc)) from None
+    save_mission(Mission(items, home), output)
     print(f"downloaded {len(items)} items from {args.to} to {output}")
     return 0

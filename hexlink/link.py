@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, NamedTuple
 from fastcrc import crc16
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from hexlink.cli_support import UserError
+from hexlink.errors import HexlinkError
 from hexlink.signing import SignatureFirst
 
 if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)
@@ -47,6 +47,7 @@ __all__ = [
     "PLANT_PORT",
     "QGC_PORT",
     "EndpointCounters",
+    "LinkError",
     "MessageLayout",
     "Packet",
     "UdpEndpoint",
@@ -111,8 +112,12 @@ class EndpointCounters:
         return dict(self.__dict__)
 
 
+class LinkError(HexlinkError):
+    """An address that does not parse, or a port that cannot be bound (one sentence)."""
+
+
 def parse_address(text: str, default_host: str = DEFAULT_HOST) -> Address:
-    """``HOST:PORT`` or ``PORT`` as an address; raises :class:`UserError` in one sentence."""
+    """``HOST:PORT`` or ``PORT`` as an address; raises :class:`LinkError` in one sentence."""
     host, sep, port = text.rpartition(":")
     if not sep:
         host, port = default_host, text
@@ -121,7 +126,7 @@ def parse_address(text: str, default_host: str = DEFAULT_HOST) -> Address:
     except ValueError:
         number = -1
     if not 0 <= number <= 65535:
-        raise UserError(f"{text!r} is not an address: expected HOST:PORT with a port 0-65535")
+        raise LinkError(f"{text!r} is not an address: expected HOST:PORT with a port 0-65535")
     return (host or default_host, number)
 
 
@@ -209,7 +214,7 @@ class UdpEndpoint:
 
     Raises
     ------
-    UserError
+    LinkError
         The port is in use or the address cannot be bound (one sentence naming it).
     """
 
@@ -410,8 +415,8 @@ def _bound_socket(bind: Address) -> socket.socket:
     except OSError as exc:
         sock.close()
         if exc.errno == errno.EADDRINUSE:
-            raise UserError(f"UDP port {port} on {host} is already in use by another program") from None
+            raise LinkError(f"UDP port {port} on {host} is already in use by another program") from None
         reason = exc.strerror or str(exc)
-        raise UserError(f"cannot listen on UDP {host}:{port}: {reason}") from None
+        raise LinkError(f"cannot listen on UDP {host}:{port}: {reason}") from None
     sock.setblocking(False)
     return sock

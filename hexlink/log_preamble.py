@@ -62,7 +62,8 @@ from urllib.parse import quote, unquote
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink import __version__, telemetry
-from hexlink.mission.items import Mission, Waypoint
+from hexlink.flight_plan import Waypoint
+from hexlink.mission.items import Mission
 from hexlink.mission.transfer import item_from_message, item_to_message
 from hexlink.params import PARAM_SPECS, Params, float32
 from hexlink.tlog import TlogError
@@ -191,10 +192,13 @@ def _fmt_rate(period_s: float) -> str:
 
 
 def _waypoint_line(index: int, count: int, wp: Waypoint) -> str:
+    # ``land`` only where it is set, so that logs of plans without a landing read as before.
+    landing = {"land": 1} if wp.landing else {}
     return _line(f"wp {index}/{count}", ned=tuple(wp.position_ned_m), yaw=wp.yaw_rad,
                  hold=float(wp.hold_s), radius=_maybe_float(wp.acceptance_radius_m),
                  roll=float(wp.roll_rad), pitch=float(wp.pitch_rad),
-                 speed=_maybe_float(wp.speed_mps), cmd=int(wp.command), seq=int(wp.seq))
+                 speed=_maybe_float(wp.speed_mps), cmd=int(wp.command), seq=int(wp.seq),
+                 **landing)
 
 
 def _maybe_float(value: float | None) -> float | None:
@@ -355,6 +359,7 @@ def _waypoint(tokens: Mapping[str, str]) -> Waypoint:
         speed_mps=_optional_float(tokens.get("speed", "none")),
         command=int(tokens.get("cmd", "16")),
         seq=int(tokens.get("seq", "0")),
+        landing=tokens.get("land", "0") == "1",
     )
 
 

@@ -42,6 +42,7 @@ from hexlink.control.lyapunov import LyapunovGains
 from hexlink.control.path import PathGains
 from hexlink.control.route import DEFAULT_ACCEPTANCE_RADIUS_M
 from hexlink.control.trajectory import LelkovGains
+from hexlink.navigation import NavSettings
 
 __all__ = [
     "AIRFRAME_GAIN_GROUPS",
@@ -437,6 +438,10 @@ class Params:
     def land_speed_mps(self) -> float:
         """MPC_LAND_SPEED: speed (m/s) of a landing's final descent."""
         return self._values["MPC_LAND_SPEED"]
+
+    def nav_settings(self) -> NavSettings:
+        """The mission settings in force, as :mod:`hexlink.navigation` reads them."""
+        return NavSettings(self.acceptance_radius_m, self.land_speed_mps, self.return_altitude_m)
 
     @property
     def link_loss_action(self) -> str:

@@ -37,8 +37,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hexlink.airframe import Airframe, AirframeError, load_airframe
-from hexlink.cli_support import UserError
 from hexlink.companion import make_controller, state_from_odometry, with_params
+from hexlink.errors import UserError
 from hexlink.link import MessageLayout, mavlink
 from hexlink.log_preamble import (
     GainsMarker,

@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hexlink.cli_support import UserError
+from hexlink.errors import UserError
+from hexlink.flight_plan import Waypoint
 from hexlink.metrics import OffsetSummary, polyline_distance, summarize_offsets
 from hexlink.mission.items import (
     GLOBAL_FRAMES,
@@ -31,9 +32,9 @@ from hexlink.mission.items import (
     Mission,
     MissionError,
     MissionItem,
-    Waypoint,
-    mission_to_waypoints,
 )
+from hexlink.navigation import flown_mission
+from hexlink.params import Params
 from hexlink.tlog import Flight, extract_flight
 
 __all__ = [
@@ -239,7 +240,10 @@ def flight_waypoints(flight: Flight) -> tuple[list[Waypoint], list[str]]:
     if home is not None:
         flyable = [_takeoff_above_home(item, home) for item in flyable]
     try:
-        waypoints = mission_to_waypoints(Mission(tuple(flyable), home or (0.0, 0.0, 0.0)))
+        # Flown as the vehicle flies it (RTL at RTL_RETURN_ALT, landings level then down),
+        # with the default mission settings: the same line hexsim run measures against.
+        waypoints = flown_mission(Mission(tuple(flyable), home or (0.0, 0.0, 0.0)),
+                                  Params().nav_settings(), attitude_items=True)
     except MissionError as exc:
         notes.append(f"the mission cannot be flown: {exc}")
         return [], notes

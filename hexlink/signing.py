@@ -36,7 +36,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from hexlink.cli_support import UserError
+from hexlink.errors import HexlinkError
 
 __all__ = [
     "SIGNING_EPOCH_UNIX_S",
@@ -76,7 +76,7 @@ _HARMLESS_COMMANDS = frozenset({
 })
 
 
-class SigningKeyError(UserError):
+class SigningKeyError(HexlinkError):
     """A signing key file that cannot be used; the message is one sentence."""
 
 

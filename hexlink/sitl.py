@@ -41,7 +41,6 @@ from typing import TYPE_CHECKING
 
 from hexlink.airframe import Airframe, OmniHexParams
 from hexlink.cli_support import (
-    UserError,
     add_flight_output_arguments,
     clear_progress,
     console_command,
@@ -60,9 +59,12 @@ from hexlink.companion import (
 )
 from hexlink.control.omni import DEFAULT_ATTITUDE_TOLERANCE_RAD
 from hexlink.control.route import build_route
-from hexlink.flight_plan import PlanKind, VehicleProtocol
+from hexlink.errors import UserError
+from hexlink.flight_plan import PlanKind, VehicleProtocol, Waypoint
 from hexlink.link import DEFAULT_HOST, GCS_PORT
-from hexlink.mission.items import Mission, MissionError, Waypoint, mission_to_waypoints
+from hexlink.mission.items import Mission
+from hexlink.navigation import flown_mission
+from hexlink.params import Params
 from hexlink.state import VehicleState
 from hexlink.tlog import TlogWriter
 
@@ -208,10 +210,7 @@ class _MissionRun:
         self.vehicle = vehicle
         self.mission = mission
         self.flight = flight
-        try:
-            vehicle.load_mission(mission)
-        except MissionError as exc:
-            raise UserError(str(exc)) from None
+        vehicle.load_mission(mission)
 
     def on_state(self, state: VehicleState, now_s: float) -> None:
         f = self.flight
@@ -296,8 +295,8 @@ def fly_sitl(
     omni = isinstance(airframe, OmniHexParams)
     controller = controller or default_controller(airframe)
     check_controller(airframe, controller)
-    waypoints = _waypoints(mission, omni)
     vehicle = vehicle or make_vehicle(airframe, mission.home, require_signing=options.signing_key is not None)
+    waypoints = _waypoints(mission, omni, vehicle.params)
     flight = _Flight(total=len(waypoints), config=config or RunConfig(), omni=omni, progress=progress)
     hooks = _MissionRun(vehicle, mission, flight)
     if options.home is None:
@@ -358,16 +357,10 @@ def _with_home(options: SitlOptions, home) -> SitlOptions:
     return replace(options, home=tuple(home))
 
 
-def _waypoints(mission: Mission, omni: bool) -> list[Waypoint]:
-    try:
-        waypoints = mission_to_waypoints(mission, attitude_items=omni)
-    except MissionError as exc:
-        raise UserError(str(exc)) from None
-    minimum = 1 if omni else 2
-    if len(waypoints) < minimum:
-        raise UserError(f"the mission has {len(waypoints)} waypoint(s); a run needs "
-                        f"{'at least one' if omni else 'at least two'}")
-    return waypoints
+def _waypoints(mission: Mission, omni: bool, params: Params) -> tuple[Waypoint, ...]:
+    """The plan the vehicle will fly from home (hexlink.navigation, as hexsim run)."""
+    return flown_mission(mission, params.nav_settings(), attitude_items=omni,
+                         minimum_waypoints=1 if omni else 2)
 
 
 def _fly(companion: Companion, plant: PlantProcess, flight: _Flight, should_stop: Callable[[], bool]) -> None:
@@ -458,12 +451,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _options(args: argparse.Namespace, airframe: Airframe) -> SitlOptions:
     from sim import aero_options  # the plant's options, handed on to it
 
-    try:
-        if isinstance(airframe, OmniHexParams):
-            aero_options.refuse_for_omni(args)
-        plant_args = tuple(aero_options.plant_argv(args))
-    except aero_options.AeroOptionError as exc:
-        raise UserError(str(exc)) from None
+    if isinstance(airframe, OmniHexParams):
+        aero_options.refuse_for_omni(args)
+    plant_args = tuple(aero_options.plant_argv(args))
     if not (math.isfinite(args.speed) and args.speed > 0.0):
         raise UserError("--speed must be a positive number")
     if not 0.0 <= args.drop < 1.0:
@@ -504,10 +494,7 @@ def _fly_command(args, airframe: Airframe, options: SitlOptions, should_stop) ->
     from hexlink.mission.files import load_mission
     from sim.closed_loop import RunConfig
 
-    try:
-        mission = load_mission(args.mission)
-    except MissionError as exc:
-        raise UserError(str(exc)) from None
+    mission = load_mission(args.mission)
     controller = args.controller or default_controller(airframe)
 
     run_ = fly_sitl(mission, airframe, args.airframe, controller, options,

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 import pymap3d
 
-from hexlink.cli_support import UserError
+from hexlink.errors import HexlinkError
 from hexlink.geometry import quat_to_euler
 from hexlink.mission.items import GLOBAL_FRAMES, MissionItem
 
@@ -83,7 +83,7 @@ _MAV_TYPE_GCS = 6
 _MAV_AUTOPILOT_INVALID = 8
 
 
-class TlogError(UserError):
+class TlogError(HexlinkError):
     """A log that cannot be read; the message is one sentence naming the file."""
 
 

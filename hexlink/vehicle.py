@@ -87,24 +87,25 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import replace
 from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink import telemetry
 from hexlink.airframe import AIRFRAME_NAMES
-from hexlink.flight_plan import IDLE_PLAN, FlightPlan, FlightProgress, PlanKind
-from hexlink.mission.items import (
-    MAV_CMD_NAV_LAND,
-    MAV_CMD_NAV_RETURN_TO_LAUNCH,
-    MAV_CMD_NAV_TAKEOFF,
-    Mission,
-    MissionError,
-    Waypoint,
-    mission_to_waypoints,
-)
+from hexlink.flight_plan import IDLE_PLAN, FlightPlan, FlightProgress, PlanKind, Waypoint
+from hexlink.mission.items import MAV_CMD_NAV_TAKEOFF, Mission, MissionError
 from hexlink.mission.transfer import MissionTransfer
+from hexlink.navigation import (
+    NavSettings,
+    ends_on_ground,
+    hold_plan,
+    land_plan,
+    mission_plan,
+    mission_to_waypoints,
+    return_plan,
+    takeoff_plan,
+)
 from hexlink.params import Params
 from hexlink.signing import is_harmless, is_trusted
 from hexlink.state import VehicleState
@@ -116,12 +117,7 @@ __all__ = [
     "Mode",
     "Vehicle",
     "custom_mode_of",
-    "hold_plan_waypoints",
-    "land_waypoints",
-    "mission_plan_waypoints",
     "mode_of_custom",
-    "return_waypoints",
-    "takeoff_waypoints",
 ]
 
 DEFAULT_HOME = (47.397742, 8.545594, 488.0)
@@ -133,8 +129,6 @@ _PX4_MAIN_AUTO = 4
 _GROUND_TOLERANCE_M = 0.15  # within this of down = 0 counts as on the ground
 _GROUND_SPEED_MPS = 0.3  # and slower than this
 _GROUND_DEBOUNCE_S = 0.3
-_GROUND_LEVEL_WAYPOINT_M = 0.2  # a last waypoint this close to the ground is a landing
-_SLOW_DESCENT_M = 2.0  # the last metres of a landing run at MPC_LAND_SPEED
 _STATE_TIMEOUT_S = 0.5
 _RETRY_WINDOW_S = 2.0  # MAVSDK: three resends 0.5 s apart
 _REFUSAL_NOTE_S = 5.0
@@ -172,8 +166,6 @@ _PARAM_MESSAGES = frozenset({"PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_
 HANDLED_MESSAGES = _MISSION_MESSAGES | _PARAM_MESSAGES | frozenset({
     "HEARTBEAT", "COMMAND_LONG", "COMMAND_INT", "SET_MODE"})
 """Every message type :meth:`Vehicle.handle` acts on (a link may decode only these)."""
-
-_LANDING = "landing"  # Waypoint.meta key: this waypoint ends on the ground
 
 
 class Mode:
@@ -242,112 +234,6 @@ def _state_is_valid(state: VehicleState | None) -> bool:
 def _param_key(params: Sequence[float]) -> tuple:
     # NaN != NaN: compare parameters with NaN as None so retries match.
     return tuple(None if not _finite(p) else float(p) for p in params)
-
-
-# -- plans ---------------------------------------------------------------------------------
-
-
-def _descent(north: float, east: float, from_down: float, *, cruise: float | None,
-             land_speed: float, radius: float, seq: int, command: int) -> list[Waypoint]:
-    """Straight down to the ground at (north, east): the last metres at ``land_speed``."""
-    meta = {_LANDING: True}
-    out = []
-    if from_down < -_SLOW_DESCENT_M - 0.1:
-        out.append(Waypoint((north, east, -_SLOW_DESCENT_M), speed_mps=cruise,
-                            acceptance_radius_m=radius, command=command, seq=seq))
-    out.append(Waypoint((north, east, 0.0), speed_mps=land_speed, acceptance_radius_m=radius,
-                        command=command, seq=seq, meta=meta))
-    return out
-
-
-def hold_plan_waypoints(position: Sequence[float], radius: float) -> tuple[Waypoint, ...]:
-    """HOLD: one waypoint where the vehicle is (seq -1)."""
-    return (Waypoint(tuple(position), acceptance_radius_m=radius, seq=-1),)
-
-
-def takeoff_waypoints(position: Sequence[float], altitude_m: float,
-                      radius: float) -> tuple[Waypoint, ...]:
-    """TAKEOFF: straight up (or down) to ``altitude_m`` above home."""
-    return (Waypoint((position[0], position[1], -altitude_m), acceptance_radius_m=radius,
-                     command=MAV_CMD_NAV_TAKEOFF, seq=-1),)
-
-
-def land_waypoints(position: Sequence[float], land_speed: float,
-                   radius: float) -> tuple[Waypoint, ...]:
-    """LAND: straight down to the ground (down = 0) from where the vehicle is."""
-    return tuple(_descent(position[0], position[1], position[2], cruise=None,
-                          land_speed=land_speed, radius=radius, seq=-1,
-                          command=MAV_CMD_NAV_LAND))
-
-
-def return_waypoints(position: Sequence[float], return_altitude_m: float, land_speed: float,
-                     radius: float) -> tuple[Waypoint, ...]:
-    """RETURN: up to the return altitude if lower, level to above home, then down."""
-    north, east, down = position
-    cmd = MAV_CMD_NAV_RETURN_TO_LAUNCH
-    if math.hypot(north, east) <= radius:
-        return land_waypoints((0.0, 0.0, down), land_speed, radius)
-    level = min(down, -return_altitude_m)
-    out = []
-    if down - level > 0.1:
-        out.append(Waypoint((north, east, level), acceptance_radius_m=radius, command=cmd, seq=-1))
-    out.append(Waypoint((0.0, 0.0, level), acceptance_radius_m=radius, command=cmd, seq=-1))
-    out += _descent(0.0, 0.0, level, cruise=None, land_speed=land_speed, radius=radius, seq=-1,
-                    command=cmd)
-    return tuple(out)
-
-
-def mission_plan_waypoints(
-    waypoints: Sequence[Waypoint],
-    current_seq: int,
-    position: Sequence[float],
-    *,
-    radius: float,
-    land_speed: float,
-) -> tuple[Waypoint, ...]:
-    """The MISSION plan: the mission's waypoints from item ``current_seq`` on.
-
-    Waypoints without an acceptance radius get ``radius``; a TAKEOFF first in line climbs
-    from where the vehicle is; NAV_LAND and RETURN_TO_LAUNCH are flown level to above
-    their point and then straight down (:func:`_descent`), from the altitude of the
-    waypoint before (the vehicle's own for the first).
-    """
-    out: list[Waypoint] = []
-    prev = tuple(position)
-    rtl_done: set[int] = set()
-    for wp in waypoints:
-        if wp.seq < current_seq:
-            continue
-        r = wp.acceptance_radius_m or radius
-        cmd = wp.command
-        if cmd == MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            if wp.seq in rtl_done:  # mission_to_waypoints gives RTL two waypoints
-                continue
-            rtl_done.add(wp.seq)
-            out.append(replace(wp, position_ned_m=(0.0, 0.0, prev[2]), acceptance_radius_m=r))
-            out += _descent(0.0, 0.0, prev[2], cruise=wp.speed_mps, land_speed=land_speed,
-                            radius=r, seq=wp.seq, command=cmd)
-            prev = (0.0, 0.0, 0.0)
-        elif cmd == MAV_CMD_NAV_LAND:
-            north, east, _ = wp.position_ned_m
-            out.append(replace(wp, position_ned_m=(north, east, prev[2]), acceptance_radius_m=r))
-            out += _descent(north, east, prev[2], cruise=wp.speed_mps, land_speed=land_speed,
-                            radius=r, seq=wp.seq, command=cmd)
-            prev = (north, east, 0.0)
-        else:
-            if cmd == MAV_CMD_NAV_TAKEOFF and not out:
-                wp = replace(wp, position_ned_m=(prev[0], prev[1], wp.position_ned_m[2]))
-            out.append(replace(wp, acceptance_radius_m=r))
-            prev = wp.position_ned_m
-    return tuple(out)
-
-
-def _ends_on_ground(waypoints: Sequence[Waypoint]) -> bool:
-    if not waypoints:
-        return False
-    last = waypoints[-1]
-    return (last.command in (MAV_CMD_NAV_LAND, MAV_CMD_NAV_RETURN_TO_LAUNCH)
-            or last.position_ned_m[2] >= -_GROUND_LEVEL_WAYPOINT_M)
 
 
 # -- the vehicle ---------------------------------------------------------------------------
@@ -784,33 +670,32 @@ class Vehicle:
             return True
         target = self._target_waypoint()
         return (self._plan.kind in (PlanKind.RETURN, PlanKind.MISSION) and target is not None
-                and bool(target.meta.get(_LANDING)))
+                and target.landing)
 
-    def _radius(self) -> float:
-        return self.params.acceptance_radius_m
+    def _nav(self) -> NavSettings:
+        return self.params.nav_settings()
 
     def _fly_mode(self, now_s: float) -> None:
         """Set the plan for the mode in force, armed (the vehicle's position as start)."""
         if not self._armed:
             self._set_plan(PlanKind.IDLE)
             return
-        p = self.params
         if self._mode == Mode.MISSION:
             self._fly_mission(now_s)
         elif self._mode == Mode.LOITER:
             if self._on_ground:
                 self._set_plan(PlanKind.IDLE)
             else:
-                self._set_plan(PlanKind.HOLD, hold_plan_waypoints(self._position, self._radius()))
+                self._set_plan(PlanKind.HOLD, hold_plan(self._position, self._nav()))
         elif self._mode == Mode.TAKEOFF:
-            self._set_plan(PlanKind.TAKEOFF, takeoff_waypoints(
-                self._position, self._takeoff_altitude_m, self._radius()))
+            self._set_plan(PlanKind.TAKEOFF, takeoff_plan(
+                self._position, self._takeoff_altitude_m, self._nav()))
         elif self._mode == Mode.RTL:
-            self._set_plan(PlanKind.RETURN, return_waypoints(
-                self._position, p.return_altitude_m, p.land_speed_mps, self._radius()))
+            self._set_plan(PlanKind.RETURN, return_plan(
+                self._position, self._nav()))
         elif self._mode == Mode.LAND:
-            self._set_plan(PlanKind.LAND, land_waypoints(
-                self._position, p.land_speed_mps, self._radius()))
+            self._set_plan(PlanKind.LAND, land_plan(
+                self._position, self._nav()))
 
     def _change_mode(self, mode: str) -> None:
         if self._mode == Mode.MISSION and mode != Mode.MISSION and self._mission_state == _ACTIVE:
@@ -876,9 +761,8 @@ class Vehicle:
             self._finish_mission(now_s)
             return
         self._mission_state = _ACTIVE
-        self._set_plan(PlanKind.MISSION, mission_plan_waypoints(
-            self._waypoints, self._transfer.current_seq, self._position,
-            radius=self._radius(), land_speed=self.params.land_speed_mps), restart=True)
+        self._set_plan(PlanKind.MISSION, mission_plan(
+            self._waypoints, self._transfer.current_seq, self._position, self._nav()), restart=True)
 
     def _item_reached(self, seq: int) -> None:
         """Navigation item ``seq`` is done: report it and the DO_ items after it."""
@@ -890,15 +774,15 @@ class Vehicle:
 
     def _finish_mission(self, now_s: float) -> None:
         self._mission_state = _COMPLETE
-        if _ends_on_ground(self._waypoints):
+        if ends_on_ground(self._waypoints):
             self._say("Mission complete: landing")
-            self._set_plan(PlanKind.LAND, land_waypoints(
-                self._position, self.params.land_speed_mps, self._radius()))
+            self._set_plan(PlanKind.LAND, land_plan(
+                self._position, self._nav()))
             return
         last = self._waypoints[-1].position_ned_m if self._waypoints else self._position
         self._say("Mission complete: holding at the last waypoint")
         self._mode = Mode.LOITER
-        self._set_plan(PlanKind.HOLD, hold_plan_waypoints(last, self._radius()))
+        self._set_plan(PlanKind.HOLD, hold_plan(last, self._nav()))
 
     def _start_mission_from(self, first: int, now_s: float) -> _Outcome:
         if self._mission_problem is not None:
@@ -985,8 +869,8 @@ class Vehicle:
         elif plan.kind == PlanKind.TAKEOFF and progress.done:
             self._say("Takeoff complete: holding")
             self._mode = Mode.LOITER
-            self._set_plan(PlanKind.HOLD, hold_plan_waypoints(
-                plan.waypoints[-1].position_ned_m, self._radius()))
+            self._set_plan(PlanKind.HOLD, hold_plan(
+                plan.waypoints[-1].position_ned_m, self._nav()))
 
     # == arming and modes =================================================================
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import math
 
+from hexlink.errors import HexlinkError
 from sim.wind import Wind
 
 __all__ = ["AeroOptionError", "add_arguments", "plant_argv", "refuse_for_omni", "used", "wind"]
@@ -21,7 +22,7 @@ __all__ = ["AeroOptionError", "add_arguments", "plant_argv", "refuse_for_omni", 
 _GUST_PERIOD_S = 10.0
 
 
-class AeroOptionError(ValueError):
+class AeroOptionError(HexlinkError, ValueError):
     """A bad aerodynamics option, in one sentence."""
 
 

@@ -23,7 +23,8 @@ from hexlink.control import build_kind
 from hexlink.control.omni import OmniController
 from hexlink.control.planar import PlanarController
 from hexlink.control.route import build_route
-from hexlink.mission.items import MAV_CMD_WAYPOINT_USER_1, Waypoint
+from hexlink.flight_plan import Waypoint
+from hexlink.mission.items import MAV_CMD_WAYPOINT_USER_1
 from sim import omni_hex, planar_hex
 from sim.closed_loop import fly_planar
 

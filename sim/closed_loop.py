@@ -21,8 +21,8 @@ from hexlink.airframe import OmniHexParams, PlanarHexParams
 from hexlink.control.omni import DEFAULT_ATTITUDE_TOLERANCE_RAD, OmniController
 from hexlink.control.planar import PlanarController
 from hexlink.control.route import Route, build_route
+from hexlink.flight_plan import Waypoint
 from hexlink.geometry import quat_to_euler
-from hexlink.mission.items import Waypoint
 from hexlink.state import VehicleState
 from sim import omni_hex, planar_hex
 from sim.flight_judge import (

@@ -12,7 +12,8 @@ import sys
 from pathlib import Path
 
 from hexlink.mission.files import load_mission
-from hexlink.mission.items import mission_to_waypoints
+from hexlink.navigation import flown_mission
+from hexlink.params import Params
 from sim.closed_loop import RunConfig, fly_planar
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
@@ -29,7 +30,8 @@ PAPER = {
 
 
 def _fly(test: int, controller: str) -> tuple[float, float, float, float]:
-    waypoints = mission_to_waypoints(load_mission(MISSIONS / f"seed000_test{test}.plan"))
+    waypoints = flown_mission(load_mission(MISSIONS / f"seed000_test{test}.plan"),
+                              Params(airframe_kind="planar-hex").nav_settings(), attitude_items=False)
     seeds = range(10) if test == 5 else [None]
     runs = [fly_planar(waypoints, controller, config=RunConfig(noise_seed=s)) for s in seeds]
     n = len(runs)

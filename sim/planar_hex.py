@@ -33,8 +33,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from hexlink.airframe import PlanarHexParams
-from hexlink.control.frozen import reduce_by_init
 from hexlink.geometry import euler_rates_to_body_rates, euler_to_quat
+from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 from sim.integrate import rk4_step
 from sim.motors import clamp_thrusts
@@ -87,7 +87,7 @@ class PlanarPlantConfig:
         ))
 
     def __reduce__(self) -> tuple[type, tuple]:
-        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
+        return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
 
 
 def motor_moments(t: Sequence[float], params: PlanarHexParams) -> tuple[float, float, float, float]:

@@ -14,8 +14,8 @@ import os
 import signal
 import sys
 
-from hexlink.airframe import AirframeError, load_airframe
-from hexlink.cli_support import UserError
+from hexlink.airframe import load_airframe
+from hexlink.errors import UserError
 from hexlink.link import DEFAULT_HOST, PLANT_PORT, UdpEndpoint
 from sim import aero_options
 from sim.plant import DEFAULT_HOME, PlantServer, serve
@@ -91,17 +91,11 @@ def _check(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     _check(args)
-    try:
-        airframe = load_airframe(args.airframe)
-    except AirframeError as exc:
-        raise UserError(str(exc)) from None
+    airframe = load_airframe(args.airframe)
     home = parse_home(args.home)
-    try:
-        if airframe.kind == "omni-hex":
-            aero_options.refuse_for_omni(args)
-        wind = aero_options.wind(args)
-    except aero_options.AeroOptionError as exc:
-        raise UserError(str(exc)) from None
+    if airframe.kind == "omni-hex":
+        aero_options.refuse_for_omni(args)
+    wind = aero_options.wind(args)
     server = PlantServer(airframe, lockstep=args.lockstep, speed=args.speed, home=home, wind=wind,
                          velocity_product_terms=args.velocity_products)
     endpoint = UdpEndpoint((args.bind, args.port), src_component=server.mav.srcComponent, decode_ids=_DECODE)

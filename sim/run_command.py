@@ -14,17 +14,18 @@ import json
 import math
 from pathlib import Path
 
-from hexlink.airframe import AirframeError, OmniHexParams, PlanarHexParams, load_airframe
+from hexlink.airframe import OmniHexParams, PlanarHexParams, load_airframe
 from hexlink.cli_support import (
-    UserError,
     add_flight_output_arguments,
     clear_progress,
     show_progress,
 )
 from hexlink.control.omni import OMNI_CONTROLLERS
 from hexlink.control.planar import PLANAR_CONTROLLERS
+from hexlink.errors import UserError
 from hexlink.mission.files import load_mission
-from hexlink.mission.items import MissionError, mission_to_waypoints
+from hexlink.navigation import flown_mission
+from hexlink.params import Params
 from sim import aero_options
 from sim.closed_loop import RunConfig, RunResult, fly_omni, fly_planar
 
@@ -60,23 +61,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_flight_output_arguments(parser)
 
 
-def _load_waypoints(path: str, attitude_items: bool, minimum: int):
-    try:
-        mission = load_mission(path)
-        waypoints = mission_to_waypoints(mission, attitude_items=attitude_items)
-    except MissionError as exc:
-        raise UserError(str(exc)) from None
-    if len(waypoints) < minimum:
-        need = "at least two" if minimum == 2 else "at least one"
-        raise UserError(f"{path} has {len(waypoints)} waypoint(s); a run needs {need}")
-    return waypoints
+def _load_waypoints(path: str, kind: str, attitude_items: bool, minimum: int):
+    """The mission in ``path`` as the vehicle flies it (hexlink.navigation, as the SITL
+    pair), with the default mission settings (NAV_ACC_RAD, RTL_RETURN_ALT, MPC_LAND_SPEED)."""
+    return flown_mission(load_mission(path), Params(airframe_kind=kind).nav_settings(),
+                         attitude_items=attitude_items, minimum_waypoints=minimum, name=path)
 
 
 def _load_airframe(name: str) -> PlanarHexParams | OmniHexParams:
-    try:
-        return load_airframe(name)
-    except AirframeError as exc:
-        raise UserError(str(exc)) from None
+    return load_airframe(name)
 
 
 def _positive(value: float | None, option: str, unit: str) -> None:
@@ -103,12 +96,9 @@ def _check_options(args: argparse.Namespace, kind: str) -> str:
         raise UserError("--timed is for the omni-hex airframe; planar-hex flies to each waypoint in turn")
     if kind == "omni-hex" and args.noise is not None:
         raise UserError("--noise is seed 000's test 5 noise, for the planar-hex airframe only")
-    try:
-        if kind == "omni-hex":
-            aero_options.refuse_for_omni(args)
-        aero_options.wind(args)
-    except aero_options.AeroOptionError as exc:
-        raise UserError(str(exc)) from None
+    if kind == "omni-hex":
+        aero_options.refuse_for_omni(args)
+    aero_options.wind(args)
     return controller
 
 
@@ -124,11 +114,11 @@ def run_mission(args: argparse.Namespace) -> tuple[RunResult, str]:
 
     report = None if args.json else show_progress
     if kind == "omni-hex":
-        waypoints = _load_waypoints(args.mission, attitude_items=True, minimum=1)
+        waypoints = _load_waypoints(args.mission, kind, attitude_items=True, minimum=1)
         result = fly_omni(waypoints, controller, airframe, config, report, args.timed)
     else:
         # The planar airframe cannot hold an attitude: attitude items are one sentence.
-        waypoints = _load_waypoints(args.mission, attitude_items=False, minimum=2)
+        waypoints = _load_waypoints(args.mission, kind, attitude_items=False, minimum=2)
         result = fly_planar(waypoints, controller, airframe, config, report)
     if not args.json:
         clear_progress()

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hexlink.control.frozen import reduce_by_init
+from hexlink.pickling import reduce_by_init
 
 __all__ = ["CALM", "Wind"]
 
@@ -32,7 +32,7 @@ class Wind:
         return (m[0] + s * g[0], m[1] + s * g[1], m[2] + s * g[2])
 
     def __reduce__(self) -> tuple[type, tuple]:
-        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
+        return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
 
 
 CALM = Wind()

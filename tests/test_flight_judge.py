@@ -9,8 +9,8 @@ from typing import NamedTuple
 import pytest
 
 from hexlink.control.route import build_route
+from hexlink.flight_plan import Waypoint
 from hexlink.geometry import euler_to_quat
-from hexlink.mission.items import Waypoint
 from hexlink.state import VehicleState
 from sim.flight_judge import FlightJudge, RunConfig, RunStatus
 

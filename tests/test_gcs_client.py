@@ -9,7 +9,7 @@ import pytest
 from udp_vehicle_server import UdpVehicleServer
 
 from hexlink.cli import main
-from hexlink.cli_support import UserError
+from hexlink.errors import UserError
 from hexlink.gcs_client import GcsClient, GcsTimeout, parse_address
 from hexlink.mission.files import load_mission
 from hexlink.mission.items import MissionItem

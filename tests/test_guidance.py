@@ -7,8 +7,8 @@ import pytest
 from hexlink.control.path import PathGains, corner_speeds
 from hexlink.control.route import build_route
 from hexlink.control.trajectory import LelkovGains, initial_guidance_memory, lelkov_guidance_step
+from hexlink.flight_plan import Waypoint
 from hexlink.geometry import euler_to_quat
-from hexlink.mission.items import Waypoint
 from hexlink.state import VehicleState
 from sim.closed_loop import RunConfig, RunStatus, fly_planar
 from sim.wind import Wind

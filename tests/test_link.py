@@ -10,7 +10,7 @@ import socket
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from hexlink.cli_support import UserError
+from hexlink.errors import HexlinkError
 from hexlink.link import MessageLayout, UdpEndpoint, parse_address
 
 
@@ -139,7 +139,7 @@ def test_port_in_use_is_one_sentence_naming_the_port():
     holder.bind(("127.0.0.1", 0))
     port = holder.getsockname()[1]
     try:
-        with pytest.raises(UserError) as caught:
+        with pytest.raises(HexlinkError) as caught:
             UdpEndpoint(("127.0.0.1", port))
         message = str(caught.value)
         assert str(port) in message and "\n" not in message and message.count(". ") == 0
@@ -170,5 +170,5 @@ def test_signing_signs_what_is_sent_and_marks_what_is_not_signed():
 def test_parse_address():
     assert parse_address("127.0.0.1:4560") == ("127.0.0.1", 4560)
     assert parse_address("4561") == ("127.0.0.1", 4561)
-    with pytest.raises(UserError):
+    with pytest.raises(HexlinkError):
         parse_address("localhost:http")

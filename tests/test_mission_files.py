@@ -12,7 +12,8 @@ import pytest
 
 from hexlink.geometry import wrap_pi
 from hexlink.mission.files import format_mission, load_mission, parse_mission, save_mission
-from hexlink.mission.items import Mission, MissionError, MissionItem, mission_to_waypoints
+from hexlink.mission.items import Mission, MissionError, MissionItem
+from hexlink.navigation import mission_to_waypoints
 
 MISSIONS_DIR = Path(__file__).resolve().parents[1] / "missions"
 MAI_HOME = (55.8110, 37.5000, 180.0)
@@ -462,11 +463,10 @@ def test_loads_a_plan_as_qgroundcontrol_writes_it() -> None:
     mission = parse_mission(QGC_PLAN, "qgc.plan")
     assert mission.home == (47.3977, 8.5456, 487.9)
     assert [(i.command, i.frame) for i in mission.items] == [(22, 3), (178, 2), (16, 3), (20, 2)]
-    takeoff, waypoint, above_home, home = mission_to_waypoints(mission)
+    takeoff, waypoint, home = mission_to_waypoints(mission)
     assert takeoff.position_ned_m == pytest.approx((0.0, 0.0, -50.0), abs=1e-3)
     assert takeoff.yaw_rad is None and takeoff.speed_mps is None
     # 0.0009 deg of latitude is about 100 m north at 47.4 deg.
     assert waypoint.position_ned_m == pytest.approx((100.1, 0.0, -50.0), abs=0.2)
     assert waypoint.speed_mps == 4.0 and waypoint.yaw_rad is None
-    assert above_home.position_ned_m == pytest.approx((0.0, 0.0, -50.0), abs=1e-3)
-    assert home.position_ned_m == (0.0, 0.0, 0.0)
+    assert home.position_ned_m == (0.0, 0.0, 0.0) and home.landing

@@ -19,7 +19,6 @@ from hexlink.mission.items import (
     MissionError,
     MissionItem,
     item_position_ned,
-    mission_to_waypoints,
 )
 from hexlink.mission.validate import (
     MAV_MISSION_INVALID_PARAM5_X,
@@ -30,6 +29,7 @@ from hexlink.mission.validate import (
     validate_item,
     validate_items,
 )
+from hexlink.navigation import mission_to_waypoints
 
 MAI_HOME = (55.8110, 37.5000, 180.0)
 SANTIAGO_HOME = (-33.45, -70.66, 570.0)
@@ -188,15 +188,14 @@ def test_takeoff_climbs_straight_up_wherever_the_item_points() -> None:
     assert later.position_ned_m == (10.0, 5.0, -8.0)
 
 
-def test_return_to_launch_goes_above_home_then_down() -> None:
+def test_return_to_launch_is_home_on_the_ground() -> None:
+    # What the item says; how it is flown (climb, level, down) is hexlink.navigation's.
     mission = Mission(items=(wp(north=30.0, east=40.0, down=-25.0),
                              MissionItem(MAV_CMD_NAV_RETURN_TO_LAUNCH, 2)))
-    out, above, home = mission_to_waypoints(mission)
-    assert out.position_ned_m == (30.0, 40.0, -25.0)
-    assert above.position_ned_m == (0.0, 0.0, -25.0)
-    assert home.position_ned_m == (0.0, 0.0, 0.0)
-    assert above.command == home.command == MAV_CMD_NAV_RETURN_TO_LAUNCH
-    assert above.seq == home.seq == 1
+    out, home = mission_to_waypoints(mission)
+    assert out.position_ned_m == (30.0, 40.0, -25.0) and not out.landing
+    assert home.position_ned_m == (0.0, 0.0, 0.0) and home.landing
+    assert home.command == MAV_CMD_NAV_RETURN_TO_LAUNCH and home.seq == 1
 
 
 ATTITUDE = wp(MAV_CMD_WAYPOINT_USER_1, 5.0, 0.0, -10.0, param1=3.0, param2=10.0,

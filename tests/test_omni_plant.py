@@ -19,7 +19,8 @@ from hexlink.geometry import (
     quat_to_dcm,
     quat_to_euler,
 )
-from hexlink.mission.items import Mission, MissionItem, mission_to_waypoints
+from hexlink.mission.items import Mission, MissionItem
+from hexlink.navigation import mission_to_waypoints
 from sim.omni_hex import (
     apply_ground,
     clamp_thrusts,

@@ -26,8 +26,9 @@ from sitl_helpers import hexsim_command
 from hexlink.airframe import load_airframe
 from hexlink.control.omni import OMNI_CONTROLLERS, OmniController, min_jerk
 from hexlink.control.route import build_route
+from hexlink.flight_plan import Waypoint
 from hexlink.geometry import euler_to_quat, quat_to_euler
-from hexlink.mission.items import MAV_CMD_NAV_WAYPOINT, MAV_CMD_WAYPOINT_USER_1, Waypoint
+from hexlink.mission.items import MAV_CMD_NAV_WAYPOINT, MAV_CMD_WAYPOINT_USER_1
 from hexlink.state import VehicleState
 from sim import cli as hexsim_cli
 from sim import run_command

@@ -182,7 +182,7 @@ def test_omni_gains_are_one_parameter_per_axis_and_reach_the_controller():
     gains = params.lyapunov_gains()
     assert gains.position_stiffness == (1.0, 1.0, 4.0) and gains.rate_damping == (2.0, 3.0, 2.0)
     assert "LYA_K1_POS_D" in params.set("LYA_K1_POS_D", 0.0)  # out of range: refused, kept
-    from hexlink.mission.items import Waypoint
+    from hexlink.flight_plan import Waypoint
 
     airframe = OmniHexParams()
     controller = make_controller(airframe, "lyapunov-di", (0.0, 0.0, 0.0), [Waypoint((0.0, 0.0, -5.0))], 0.004)

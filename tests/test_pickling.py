@@ -1,6 +1,6 @@
 """Routes, gains, controllers, plant configurations, their memories and run results survive
 pickle and deepcopy (a batch of runs in a process pool returns RunResults), in the compiled
-build as in the interpreted one (hexlink.control.frozen)."""
+build as in the interpreted one (hexlink.pickling)."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from hexlink.control.path import PathGains, make_path_plan
 from hexlink.control.planar import PlanarController
 from hexlink.control.route import build_route
 from hexlink.control.trajectory import LelkovGains
-from hexlink.mission.items import Waypoint
+from hexlink.flight_plan import Waypoint
 from sim.closed_loop import RunConfig, fly_planar
 from sim.planar_hex import PlanarPlantConfig, initial_state, to_vehicle_state
 from sim.wind import Wind

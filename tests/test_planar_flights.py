@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from hexlink.mission.files import load_mission
-from hexlink.mission.items import mission_to_waypoints
+from hexlink.navigation import mission_to_waypoints
 from sim.closed_loop import RunConfig, RunStatus, fly_planar
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"

@@ -131,7 +131,7 @@ def test_vehicle_state_round_trips_euler_rates():
 def test_a_vehicle_holding_in_steady_wind_leans_into_it_by_the_drag_angle():
     """Hover in an 8 m/s wind towards the east: eq. 1's drag on the body's y airspeed pushes
     east with 1/2 rho C_y S_y w^2, and the thrust must tilt west by atan(drag / m g)."""
-    from hexlink.mission.items import Waypoint
+    from hexlink.flight_plan import Waypoint
     from sim.closed_loop import RunConfig, fly_planar
 
     w = 8.0

@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import ardupilotmega as apm
 from sitl_helpers import hexlink_command
 
 from hexlink.cli import main
-from hexlink.flight_plan import FlightPlan, PlanKind
+from hexlink.flight_plan import FlightPlan, PlanKind, Waypoint
 from hexlink.log_preamble import (
     LogDecoder,
     NotAHexlinkLog,
@@ -36,7 +36,7 @@ from hexlink.log_preamble import (
     plan_marker_messages,
     preamble_messages,
 )
-from hexlink.mission.items import MAV_CMD_WAYPOINT_USER_1, Waypoint
+from hexlink.mission.items import MAV_CMD_WAYPOINT_USER_1
 from hexlink.params import Params
 from hexlink.replay import ReplayError, normalized_controls
 from hexlink.report import make_report

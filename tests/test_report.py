@@ -15,7 +15,8 @@ from sitl_helpers import hexlink_command
 from hexlink import report as report_module
 from hexlink.cli import main
 from hexlink.geometry import ned_to_geodetic
-from hexlink.mission.items import Mission, MissionItem, mission_to_waypoints
+from hexlink.mission.items import Mission, MissionItem
+from hexlink.navigation import mission_to_waypoints
 from hexlink.report import first_motion_index, make_report, reach_indices, trajectory_offsets
 from hexlink.tlog import TlogWriter
 

@@ -41,7 +41,7 @@ from hexlink.airframe import PlanarHexParams
 from hexlink.control.planar import PlanarController
 from hexlink.link import MessageLayout, UdpEndpoint, mavlink
 from hexlink.mission.files import load_mission
-from hexlink.mission.items import mission_to_waypoints
+from hexlink.navigation import mission_to_waypoints
 from hexlink.sitl import SitlOptions, fly_sitl
 from sim.closed_loop import RunConfig, fly_planar
 from sim.wind import Wind

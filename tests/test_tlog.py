@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as apm
 
-from hexlink.cli_support import UserError
+from hexlink.errors import HexlinkError
 from hexlink.tlog import TlogError, TlogWriter, extract_flight, read_tlog
 
 SHARED_TLOGS = Path(__file__).resolve().parents[2] / "shared" / "tlogs"
@@ -215,7 +215,7 @@ def test_unreadable_files_raise_one_sentence(tmp_path, case):
         path.mkdir()
     with pytest.raises(TlogError) as info:
         read_tlog(path)
-    assert isinstance(info.value, UserError)
+    assert isinstance(info.value, HexlinkError)
     text = str(info.value)
     assert str(path) in text and "\n" not in text and text.count(". ") == 0
     with pytest.raises(TlogError):

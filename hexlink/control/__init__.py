@@ -20,7 +20,7 @@ def build_kind(modules: Sequence[str] | None = None) -> str:
     """How the control laws (or the named ``modules``) run here: ``"mypyc"`` (compiled at
     install, see setup.py), ``"interpreted"`` (an editable install or ``HEXLINK_COMPILE=0``),
     or ``"mixed"`` (some modules compiled: a broken install)."""
-    names = list(modules) if modules is not None else ["hexlink.geometry", "hexlink.state"] + [
+    names = list(modules) if modules is not None else ["hexlink.geometry", "hexlink.state", "hexlink.pickling"] + [
         f"{__name__}.{info.name}" for info in pkgutil.iter_modules(__path__)]
     suffixes = tuple(importlib.machinery.EXTENSION_SUFFIXES)
     compiled = [str(importlib.import_module(name).__file__).endswith(suffixes) for name in names]

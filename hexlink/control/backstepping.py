@@ -25,8 +25,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from hexlink.airframe import PlanarHexParams
-from hexlink.control.frozen import reduce_by_init
 from hexlink.geometry import quat_to_euler, wrap_pi
+from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 
 __all__ = [
@@ -66,7 +66,7 @@ class LocomotionGains:
     desired_rate_tau_s: float | None = None
 
     def __reduce__(self) -> tuple[type, tuple]:
-        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
+        return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
 
 
 def velocity_lag_s(gains: LocomotionGains) -> tuple[float, float, float]:

@@ -55,8 +55,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from hexlink.airframe import OmniHexParams
-from hexlink.control.frozen import reduce_by_init
 from hexlink.geometry import Quat, Vec3
+from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 
 __all__ = [
@@ -118,7 +118,7 @@ class LyapunovGains:
     observer_bandwidth_per_s: float = 10.0
 
     def __reduce__(self) -> tuple[type, tuple]:
-        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
+        return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
 
 
 def attitude_error(quaternion: Quat, desired: Quat) -> Quat:

@@ -32,7 +32,6 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from hexlink.airframe import OmniHexParams
-from hexlink.control.frozen import reduce_by_init
 from hexlink.control.lyapunov import (
     LyapunovDIMemory,
     LyapunovGains,
@@ -42,8 +41,9 @@ from hexlink.control.lyapunov import (
 )
 from hexlink.control.omni_allocation import allocate
 from hexlink.control.route import Route, build_route
+from hexlink.flight_plan import Waypoint
 from hexlink.geometry import Quat, Vec3, euler_to_quat, quat_multiply, quat_to_euler
-from hexlink.mission.items import Waypoint
+from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 
 __all__ = [
@@ -318,4 +318,4 @@ class OmniController:
         return list(allocation.thrusts_n), memory, info
 
     def __reduce__(self) -> tuple[type, tuple]:
-        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
+        return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)

@@ -32,9 +32,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from hexlink.control.backstepping import LocomotionGains, VelocityCommand, velocity_response_inverse
-from hexlink.control.frozen import reduce_by_init
 from hexlink.control.route import Route
 from hexlink.geometry import Vec3, quat_to_euler, wrap_pi
+from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 
 __all__ = [
@@ -75,7 +75,7 @@ class PathGains:
     smoothing_tau_s: float = 0.1  # first-order filter on the reference: gives it a snap
 
     def __reduce__(self) -> tuple[type, tuple]:
-        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
+        return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
 
 
 class PathMemory(NamedTuple):
@@ -110,7 +110,7 @@ class PathPlan:
     k: tuple[float, ...] = ()  # the gains the step multiplies, in _GAIN_ORDER (one unpack beats 20 lookups)
 
     def __reduce__(self) -> tuple[type, tuple]:
-        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
+        return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
 
 
 # The braking profile brings the reference to a vertex where it must stop (a hold) only

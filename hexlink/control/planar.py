@@ -23,9 +23,9 @@ from hexlink.control.backstepping import (
     locomotion_constants,
     locomotion_step,
 )
-from hexlink.control.frozen import reduce_by_init
 from hexlink.control.mixer import MixerRows, desaturate, mixer_matrix
 from hexlink.control.route import Route
+from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 
 __all__ = ["PLANAR_CONTROLLERS", "PlanarController", "PlanarMemory", "PlanarStepInfo"]
@@ -110,7 +110,7 @@ class PlanarController:
         return thrusts, PlanarMemory(guidance, loco, balance), info
 
     def __reduce__(self) -> tuple[type, tuple]:
-        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
+        return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
 
 
 def _rotor_balance(thrusts, thrust_coeff: float) -> float:

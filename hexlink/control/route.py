@@ -10,9 +10,9 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from hexlink.control.frozen import reduce_by_init
+from hexlink.flight_plan import Waypoint
 from hexlink.geometry import Vec3
-from hexlink.mission.items import Waypoint
+from hexlink.pickling import reduce_by_init
 
 __all__ = ["DEFAULT_ACCEPTANCE_RADIUS_M", "Leg", "Route", "build_route"]
 
@@ -69,7 +69,7 @@ class Route:
         return a, (dn / length, de / length, dd / length), length
 
     def __reduce__(self) -> tuple[type, tuple]:
-        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
+        return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
 
 
 def build_route(

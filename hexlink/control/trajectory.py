@@ -18,9 +18,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from hexlink.control.backstepping import VelocityCommand
-from hexlink.control.frozen import reduce_by_init
 from hexlink.control.route import Route
 from hexlink.geometry import quat_to_euler, wrap_pi
+from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 
 __all__ = ["GuidanceMemory", "LelkovGains", "advance", "initial_guidance_memory", "lelkov_guidance_step"]
@@ -42,7 +42,7 @@ class LelkovGains:
     limit_floor_fraction: float = 0.05  # of max_speed_mps
 
     def __reduce__(self) -> tuple[type, tuple]:
-        return reduce_by_init(self)  # picklable when compiled (hexlink.control.frozen)
+        return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
 
 
 class GuidanceMemory(NamedTuple):

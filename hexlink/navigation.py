@@ -1,0 +1,279 @@
+"""Navigation: how a mission, and every mode the vehicle flies, becomes the waypoints flown.
+
+One module for the vehicle (:mod:`hexlink.vehicle`), ``hexsim run``, ``hexlink sitl`` and
+``hexlink report``, so that a mission is flown the same in-process and in the SITL pair and
+measured against the same line (docs/architecture.md). Two steps, as PX4 splits them
+between its mission feasibility checks and its navigator:
+
+1. :func:`mission_to_waypoints` reads what the mission *says*: one :class:`Waypoint` per
+   navigation item, in NED metres about home and radians; DO_CHANGE_SPEED sets the speed
+   of the waypoints after it.
+2. :func:`mission_plan` decides how it is *flown* from where the vehicle is: radii filled
+   in from ``NAV_ACC_RAD``, a TAKEOFF first in line climbs from the vehicle's own position,
+   NAV_LAND is flown level to above its point and then straight down, RETURN_TO_LAUNCH
+   climbs to ``RTL_RETURN_ALT`` if lower, flies home level and comes straight down, and
+   the last 2 m of every final descent run at ``MPC_LAND_SPEED`` (PX4's navigator does the
+   same: RTL_RETURN_ALT, MPC_LAND_SPEED below MPC_LAND_ALT2).
+
+The vehicle's own modes (hold, takeoff, land, return) are built here too
+(:func:`hold_plan`, :func:`takeoff_plan`, :func:`land_plan`, :func:`return_plan`). Every
+function is pure: positions and settings in, a tuple of waypoints out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+from hexlink.flight_plan import Waypoint
+from hexlink.mission.items import (
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_NAV_LAND,
+    MAV_CMD_NAV_LOITER_TIME,
+    MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    MAV_CMD_NAV_TAKEOFF,
+    MAV_CMD_NAV_WAYPOINT,
+    MAV_CMD_WAYPOINT_USER_1,
+    SUPPORTED_COMMANDS,
+    Mission,
+    MissionError,
+    MissionItem,
+    item_position_ned,
+)
+
+__all__ = [
+    "NavSettings",
+    "ends_on_ground",
+    "flown_mission",
+    "hold_plan",
+    "land_plan",
+    "mission_plan",
+    "mission_to_waypoints",
+    "return_plan",
+    "takeoff_plan",
+]
+
+SLOW_DESCENT_M = 2.0
+"""The last metres of every final descent run at the landing speed (PX4's MPC_LAND_ALT2)."""
+
+_GROUND_LEVEL_WAYPOINT_M = 0.2  # a last waypoint this close to the ground is a landing
+_LEVEL_TOLERANCE_M = 0.1  # a climb smaller than this is not worth a waypoint of its own
+
+
+@dataclass(frozen=True)
+class NavSettings:
+    """The mission settings navigation reads (PX4's parameter names in brackets); the
+    defaults are the parameters' (:meth:`hexlink.params.Params.nav_settings`).
+
+    Attributes
+    ----------
+    acceptance_radius_m : radius for waypoints that give none (NAV_ACC_RAD).
+    land_speed_mps : speed of a final descent's last :data:`SLOW_DESCENT_M` (MPC_LAND_SPEED).
+    return_altitude_m : lowest altitude above home of a flight home (RTL_RETURN_ALT).
+    """
+
+    acceptance_radius_m: float
+    land_speed_mps: float
+    return_altitude_m: float
+
+
+# -- what the mission says -----------------------------------------------------------------
+
+
+def _nan_to(value: float | None, default):
+    return default if value is None or math.isnan(value) else value
+
+
+def _changed_speed(item: MissionItem, speed: float | None) -> float | None:
+    """DO_CHANGE_SPEED: p1 speed type (0 airspeed, 1 ground speed; climb/descent types are
+    not ours), p2 speed m/s with -1 (or NaN) "no change" and -2 "back to default"."""
+    kind = _nan_to(item.param1, 1.0)
+    value = _nan_to(item.param2, -1.0)
+    if kind not in (0.0, 1.0) or value == -1.0:
+        return speed
+    if value == -2.0:
+        return None
+    return value if value > 0.0 else speed
+
+
+def mission_to_waypoints(mission: Mission, *, attitude_items: bool = True) -> list[Waypoint]:
+    """One waypoint per navigation item of ``mission``, in NED metres about its home.
+
+    DO_CHANGE_SPEED sets the speed of the waypoints after it; RETURN_TO_LAUNCH is home on
+    the ground and NAV_LAND its point on the ground (both ``landing``; :func:`mission_plan`
+    says how they are flown); TAKEOFF climbs straight up from the previous position.
+    ``attitude_items=False`` (the planar airframe, which cannot hold an attitude) rejects
+    MAV_CMD_WAYPOINT_USER_1 with one sentence.
+    """
+    waypoints: list[Waypoint] = []
+    speed: float | None = None
+    last = (0.0, 0.0, 0.0)
+    for seq, item in enumerate(mission.items):
+        cmd = item.command
+        if cmd not in SUPPORTED_COMMANDS:
+            raise MissionError(f"mission item {seq} has command {cmd}, which hexlink does not fly")
+        if cmd == MAV_CMD_DO_CHANGE_SPEED:
+            speed = _changed_speed(item, speed)
+            continue
+        if cmd == MAV_CMD_WAYPOINT_USER_1 and not attitude_items:
+            raise MissionError(
+                f"mission item {seq} is an attitude waypoint (command 31000), which only the "
+                "fully actuated omni-hex airframe can fly"
+            )
+        if cmd == MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            last = (0.0, 0.0, 0.0)
+            waypoints.append(Waypoint(last, speed_mps=speed, command=cmd, seq=seq, landing=True))
+            continue
+        position = item_position_ned(item, mission.home)
+        if any(math.isnan(c) for c in position):
+            raise MissionError(f"mission item {seq} has a NaN coordinate")
+        if cmd == MAV_CMD_NAV_TAKEOFF:
+            position = (last[0], last[1], position[2])
+        if cmd == MAV_CMD_NAV_LAND:
+            position = (position[0], position[1], 0.0)  # the ground is flat at home's height
+        # LOITER_TIME's param4 is the cross-track exit location, not a heading.
+        yaw_deg = None if cmd == MAV_CMD_NAV_LOITER_TIME else _nan_to(item.param4, None)
+        hold = 0.0
+        radius = None
+        roll = pitch = 0.0
+        if cmd in (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_TIME, MAV_CMD_WAYPOINT_USER_1):
+            hold = max(0.0, _nan_to(item.param1, 0.0))
+        if cmd == MAV_CMD_NAV_WAYPOINT:
+            r = _nan_to(item.param2, 0.0)
+            radius = r if r > 0.0 else None
+        if cmd == MAV_CMD_WAYPOINT_USER_1:
+            roll = math.radians(_nan_to(item.param2, 0.0))
+            pitch = math.radians(_nan_to(item.param3, 0.0))
+        waypoints.append(
+            Waypoint(
+                position_ned_m=position,
+                yaw_rad=None if yaw_deg is None else math.radians(yaw_deg),
+                hold_s=hold,
+                acceptance_radius_m=radius,
+                roll_rad=roll,
+                pitch_rad=pitch,
+                speed_mps=speed,
+                command=cmd,
+                seq=seq,
+                landing=cmd == MAV_CMD_NAV_LAND,
+            )
+        )
+        last = position
+    return waypoints
+
+
+# -- how it is flown -----------------------------------------------------------------------
+
+
+def _descent(north: float, east: float, from_down: float, *, cruise: float | None,
+             settings: NavSettings, radius: float, seq: int, command: int) -> list[Waypoint]:
+    """Straight down to the ground at (north, east): the last metres at the landing speed."""
+    out = []
+    if from_down < -SLOW_DESCENT_M - _LEVEL_TOLERANCE_M:
+        out.append(Waypoint((north, east, -SLOW_DESCENT_M), speed_mps=cruise,
+                            acceptance_radius_m=radius, command=command, seq=seq))
+    out.append(Waypoint((north, east, 0.0), speed_mps=settings.land_speed_mps,
+                        acceptance_radius_m=radius, command=command, seq=seq, landing=True))
+    return out
+
+
+def _return_legs(position: Sequence[float], settings: NavSettings, *, radius: float,
+                 cruise: float | None, seq: int) -> list[Waypoint]:
+    """Home from ``position``: up to the return altitude if lower, level to above home,
+    then down; straight down when already above home."""
+    north, east, down = position
+    cmd = MAV_CMD_NAV_RETURN_TO_LAUNCH
+    if math.hypot(north, east) <= radius:
+        return _descent(0.0, 0.0, down, cruise=cruise, settings=settings, radius=radius,
+                        seq=seq, command=cmd)
+    level = min(down, -settings.return_altitude_m)
+    out = []
+    if down - level > _LEVEL_TOLERANCE_M:
+        out.append(Waypoint((north, east, level), acceptance_radius_m=radius, speed_mps=cruise,
+                            command=cmd, seq=seq))
+    out.append(Waypoint((0.0, 0.0, level), acceptance_radius_m=radius, speed_mps=cruise,
+                        command=cmd, seq=seq))
+    out += _descent(0.0, 0.0, level, cruise=cruise, settings=settings, radius=radius, seq=seq,
+                    command=cmd)
+    return out
+
+
+def hold_plan(position: Sequence[float], settings: NavSettings) -> tuple[Waypoint, ...]:
+    """HOLD: one waypoint where the vehicle is (seq -1)."""
+    return (Waypoint(tuple(position), acceptance_radius_m=settings.acceptance_radius_m, seq=-1),)
+
+
+def takeoff_plan(position: Sequence[float], altitude_m: float,
+                 settings: NavSettings) -> tuple[Waypoint, ...]:
+    """TAKEOFF: straight up (or down) to ``altitude_m`` above home."""
+    return (Waypoint((position[0], position[1], -altitude_m),
+                     acceptance_radius_m=settings.acceptance_radius_m,
+                     command=MAV_CMD_NAV_TAKEOFF, seq=-1),)
+
+
+def land_plan(position: Sequence[float], settings: NavSettings) -> tuple[Waypoint, ...]:
+    """LAND: straight down to the ground (down = 0) from where the vehicle is."""
+    return tuple(_descent(position[0], position[1], position[2], cruise=None, settings=settings,
+                          radius=settings.acceptance_radius_m, seq=-1, command=MAV_CMD_NAV_LAND))
+
+
+def return_plan(position: Sequence[float], settings: NavSettings) -> tuple[Waypoint, ...]:
+    """RETURN (the mode): up to ``RTL_RETURN_ALT`` if lower, level to above home, then down."""
+    return tuple(_return_legs(position, settings, radius=settings.acceptance_radius_m,
+                              cruise=None, seq=-1))
+
+
+def mission_plan(waypoints: Sequence[Waypoint], current_seq: int, position: Sequence[float],
+                 settings: NavSettings) -> tuple[Waypoint, ...]:
+    """The MISSION plan: the mission's waypoints from item ``current_seq`` on, flown from
+    ``position`` (see the module docstring for NAV_LAND, RETURN_TO_LAUNCH and TAKEOFF)."""
+    out: list[Waypoint] = []
+    prev = tuple(position)
+    for wp in waypoints:
+        if wp.seq < current_seq:
+            continue
+        r = wp.acceptance_radius_m or settings.acceptance_radius_m
+        cmd = wp.command
+        if cmd == MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            out += _return_legs(prev, settings, radius=r, cruise=wp.speed_mps, seq=wp.seq)
+            prev = (0.0, 0.0, 0.0)
+        elif cmd == MAV_CMD_NAV_LAND:
+            north, east, _ = wp.position_ned_m
+            out.append(replace(wp, position_ned_m=(north, east, prev[2]), acceptance_radius_m=r,
+                               landing=False))
+            out += _descent(north, east, prev[2], cruise=wp.speed_mps, settings=settings,
+                            radius=r, seq=wp.seq, command=cmd)
+            prev = (north, east, 0.0)
+        else:
+            if cmd == MAV_CMD_NAV_TAKEOFF and not out:
+                wp = replace(wp, position_ned_m=(prev[0], prev[1], wp.position_ned_m[2]))
+            out.append(replace(wp, acceptance_radius_m=r))
+            prev = wp.position_ned_m
+    return tuple(out)
+
+
+def ends_on_ground(waypoints: Sequence[Waypoint]) -> bool:
+    """True when a mission's last item lands it: NAV_LAND, RETURN_TO_LAUNCH, or a last
+    waypoint at ground level."""
+    if not waypoints:
+        return False
+    last = waypoints[-1]
+    return last.landing or last.position_ned_m[2] >= -_GROUND_LEVEL_WAYPOINT_M
+
+
+def flown_mission(mission: Mission, settings: NavSettings, *, attitude_items: bool,
+                  start_ned_m: Sequence[float] = (0.0, 0.0, 0.0),
+                  minimum_waypoints: int = 0, name: str = "the mission") -> tuple[Waypoint, ...]:
+    """The whole mission as the vehicle flies it from ``start_ned_m`` (landed at home by
+    default): :func:`mission_plan` of :func:`mission_to_waypoints` from item 0.
+
+    ``minimum_waypoints``: a :class:`MissionError` unless the mission has at least that
+    many navigation items (a planar route needs two, an omni one); ``name`` is what the
+    message calls the mission (a file name).
+    """
+    waypoints = mission_to_waypoints(mission, attitude_items=attitude_items)
+    if len(waypoints) < minimum_waypoints:
+        need = {1: "one", 2: "two"}.get(minimum_waypoints, str(minimum_waypoints))
+        raise MissionError(f"{name} has {len(waypoints)} waypoint(s); a flight needs at least {need}")
+    return mission_plan(waypoints, 0, start_ned_m, settings)
