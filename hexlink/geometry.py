@@ -1,6 +1,6 @@
 """Frames, rotations and angle helpers shared by the companion and the plant.
 
-Conventions (DESIGN.md section 3): world frame NED, body frame FRD, radians. Quaternions
+Conventions (docs/frames-and-units.md): world frame NED, body frame FRD, radians. Quaternions
 are Hamilton, scalar first, rotating body vectors into the world frame. Euler angles are
 the aerospace ZYX sequence (yaw psi, pitch theta, roll gamma/phi), as MAVLink's ATTITUDE.
 

@@ -1,6 +1,6 @@
 """What a hexlink flight log must hold to stand alone, written as ordinary MAVLink.
 
-A ``.tlog`` of both links (DESIGN.md section 8) has the plant's states and the controller's
+A ``.tlog`` of both links (docs/plant-link.md#logs) has the plant's states and the controller's
 answers, but not what the controller *was*: airframe, control law, rate, gains, route.
 These messages put that in the log so that :mod:`hexlink.replay` can rebuild the very same
 controller, and so that any MAVLink tool (``mavlogdump.py``, ``hexlink report``,

@@ -1,6 +1,6 @@
 """The papers' figure of merit: trajectory offset from the mission polyline.
 
-DESIGN.md section 7: the offset of a sample is the distance from the vehicle to the nearest
+docs/missions.md#offset: the offset of a sample is the distance from the vehicle to the nearest
 point of the polyline through the mission's waypoints (start included); a run reports the
 mean, standard deviation and maximum over samples taken at a fixed rate from first motion
 until the last waypoint is reached.

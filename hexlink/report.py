@@ -1,6 +1,6 @@
 """``hexlink report``: the trajectory offset and plots of a flight, from any ``.tlog``.
 
-The offset is the papers' figure of merit (DESIGN.md section 7): the distance from the
+The offset is the papers' figure of merit (docs/missions.md#offset): the distance from the
 vehicle to the nearest point of the polyline through the mission's waypoints, the start
 included, where the start is the vehicle's position at first motion. The track is
 resampled at a fixed rate (50 Hz by default, linear interpolation) from first motion until
@@ -170,7 +170,7 @@ def trajectory_offsets(time_s: np.ndarray, position_ned_m: np.ndarray,
                        waypoints_ned_m: np.ndarray, radii_m: np.ndarray, *,
                        rate_hz: float = DEFAULT_RATE_HZ,
                        motion_threshold_m: float = DEFAULT_MOTION_THRESHOLD_M) -> OffsetTrace | None:
-    """The offset of a track from its mission (DESIGN.md section 7).
+    """The offset of a track from its mission (docs/missions.md#offset).
 
     Parameters
     ----------

@@ -2,7 +2,7 @@
 
 Builders are pure functions from the vehicle's state to one pymavlink message (messages
 without a target: telemetry is for every peer). :class:`TelemetryScheduler` decides which
-streams are due at a given time, at PX4's ground-station rates (MAVLINK.md, "Telemetry")
+streams are due at a given time, at PX4's ground-station rates (docs/mavlink.md#telemetry)
 unless SET_MESSAGE_INTERVAL said otherwise; it never reads a clock.
 
 Units on the wire are MAVLink's: degE7, millimetres, cm/s, centidegrees where the message

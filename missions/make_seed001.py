@@ -10,7 +10,7 @@ attitude in Euler angles 123. How they become a QGroundControl mission:
   ``(n, e, d) = (x, -y, -z)``. (x, y, z) -> (north, east, -z) would be a reflection. The
   same rotation takes the paper's body frame (forward, left, up) to FRD, so the paper's
   zero attitude is hexlink's level, north-facing attitude.
-* Attitude. Euler-123 means x first (DESIGN.md seed 001 item 7): the passive matrix is
+* Attitude. Euler-123 means x first (seed 001 erratum 7, docs/errata.md): the passive matrix is
   ``D = R3(phi3) R2(phi2) R1(phi1)``, so the active body-to-ground rotation is
   ``D^T = Rx(phi1) Ry(phi2) Rz(phi3)``, the quaternion ``qx(phi1) qy(phi2) qz(phi3)``.
   Conjugating by the 180 deg x rotation gives the body(FRD)-to-NED quaternion
@@ -81,7 +81,7 @@ def paper_waypoint_to_ned(waypoint: Sequence[float]) -> NedWaypoint:
     """Convert a paper waypoint ``(x, y, z_up, phi1, phi2, phi3)`` to hexlink's frames.
 
     Position: ``(n, e, d) = (x, -y, -z)``. Attitude: Euler 123, x first,
-    ``D^{b/g} = R3(phi3) R2(phi2) R1(phi1)`` (DESIGN.md seed 001 item 7), taken to a
+    ``D^{b/g} = R3(phi3) R2(phi2) R1(phi1)`` (seed 001 erratum 7, docs/errata.md), taken to a
     body(FRD)-to-NED quaternion and ZYX roll/pitch/yaw (see the module docstring).
     """
     x, y, z, phi1, phi2, phi3 = waypoint

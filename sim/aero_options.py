@@ -4,7 +4,7 @@
 ``--wind N,E,D`` is steady wind, the air's velocity over the ground in NED m/s (so
 ``0,5,0`` blows towards the east); ``--gust N,E,D`` a sinusoid of that amplitude on top,
 with period ``--gust-period``; ``--velocity-products`` keeps the velocity-product terms of
-seed 000's eq. 5 in the plant (DESIGN.md erratum 9). The omni-hex plant has no aerodynamic
+seed 000's eq. 5 in the plant (docs/errata.md, erratum 9). The omni-hex plant has no aerodynamic
 model: the options are refused for it.
 """
 
@@ -37,7 +37,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"period of --gust in seconds (default: {_GUST_PERIOD_S:g})")
     parser.add_argument("--velocity-products", action="store_true",
                         help="planar-hex: keep the velocity-product terms of seed 000's eq. 5 in the plant "
-                             "(DESIGN.md erratum 9; off by default, as the controllers assume)")
+                             "(docs/errata.md erratum 9; off by default, as the controllers assume)")
 
 
 def used(args: argparse.Namespace) -> list[str]:

@@ -1,6 +1,6 @@
 """In-process runner: a plant and a hexlink controller in one loop, no sockets.
 
-The one place where ``sim`` uses hexlink's controllers (DESIGN.md section 2). Physics runs
+The one place where ``sim`` uses hexlink's controllers (docs/architecture.md). Physics runs
 RK4 at ``physics_rate_hz``; the controller runs every ``physics_rate_hz / control_rate_hz``
 physics steps on the state at that instant and its thrusts are held in between, exactly as
 the lockstep SITL pair does over UDP.

@@ -74,7 +74,7 @@ class RunConfig:
     velocity_product_terms: bool = False
     plant_mass_scale: float = 1.0
     plant_inertia_scale: float = 1.0
-    sample_rate_hz: float = 50.0  # offset samples (fixed rate, DESIGN.md section 7)
+    sample_rate_hz: float = 50.0  # offset samples (fixed rate, docs/missions.md#offset)
     max_speed_mps: float = 50.0  # omni-hex: faster than this is a blow-up
     max_body_rate_radps: float = 50.0  # omni-hex: spinning faster than this is a blow-up
 
@@ -243,7 +243,7 @@ class FlightJudge:
 
     def result(self, wall_s: float) -> RunResult:
         """The run's :class:`RunResult`: reached count, flight time (first motion to arrival)
-        and offset (DESIGN.md section 7); for the omni airframe its segments too."""
+        and offset (docs/missions.md#offset); for the omni airframe its segments too."""
         completed = self.status is RunStatus.COMPLETED
         reached = self.total if completed else self._reached(self.last_index, False)
         start_t = self.first_motion_t if self.first_motion_t is not None else 0.0
@@ -347,7 +347,7 @@ def trace_segments(trace: Trace) -> list[SegmentMetrics]:
 
 
 def _offset_summary(trace: Trace, route: Route, start_t: float, end_t: float, rate_hz: float) -> OffsetSummary | None:
-    """Offset samples at a fixed rate between first motion and arrival (DESIGN.md section 7)."""
+    """Offset samples at a fixed rate between first motion and arrival (docs/missions.md#offset)."""
     times = np.asarray(trace.time_s)
     if len(times) < 2 or end_t <= start_t:
         return None

@@ -2,7 +2,7 @@
 
 The plants have the python-control shape ``f(t, x, u, params) -> dx``. A fixed step keeps
 lockstep SITL and the in-process runner bit-for-bit identical; plain floats keep one step
-in microseconds (see the rotorpy note in STYLE.md).
+in microseconds (see docs/architecture.md#style).
 """
 
 from __future__ import annotations

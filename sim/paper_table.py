@@ -19,7 +19,7 @@ from sim.closed_loop import RunConfig, fly_planar
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 
 # Section 4 of seed 000: (mean, std, max) trajectory offset in metres. Test 2's mean above
-# its max and test 5's std range are the paper's own (DESIGN.md section 6, item 15).
+# its max and test 5's std range are the paper's own (docs/errata.md, seed 000 erratum 15).
 PAPER = {
     1: (0.2, 0.42, 1.13),
     2: (0.9, 0.022, 0.42),

@@ -31,7 +31,7 @@ def paper_euler123(quaternion: Sequence[float]) -> tuple[float, float, float]:
     """Seed 001's Euler angles 123 (rad) of a body(FRD)-to-NED quaternion.
 
     The paper's active body-to-ground rotation is ``A = C R C`` (R body to NED); Euler 123
-    with x first (DESIGN.md seed 001 item 7) means ``A = Rx(phi1) Ry(phi2) Rz(phi3)``,
+    with x first (seed 001 erratum 7, docs/errata.md) means ``A = Rx(phi1) Ry(phi2) Rz(phi3)``,
     from which ``phi2 = asin(A13)``, ``phi1 = atan2(-A23, A33)``, ``phi3 = atan2(-A12, A11)``.
     This inverts ``missions/make_seed001.py``'s conversion of the waypoints.
     """

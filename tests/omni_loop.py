@@ -3,7 +3,7 @@
 Not the project's runner (that is ``sim/closed_loop.py``); just enough loop for the tests
 to fly the omni-hex with a seed 001 controller: the controller sees the true state every
 control period, its wrench goes through the allocation and the thrust clamp, and the
-thrusts are held over the next four plant steps (DESIGN.md section 3 rates).
+thrusts are held over the next four plant steps (docs/frames-and-units.md#time-and-rates).
 """
 
 from __future__ import annotations

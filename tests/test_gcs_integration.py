@@ -4,7 +4,7 @@
 the ground station is pymavlink's own ``mavutil`` connection (``udpout``, 255/190), as a
 user's script would be. Every wait is for a message, with a deadline; none sleeps.
 
-Covered (MAVLINK.md): mission upload/download round trips in frames 3, 6, 0 and local
+Covered (docs/mavlink.md): mission upload/download round trips in frames 3, 6, 0 and local
 NED; clear; set current; an abandoned upload (timed out by the vehicle, the next upload
 works); out-of-sequence, duplicate and restarted uploads; refused items (NaN altitude,
 latitude out of range, unknown command) with their MAV_MISSION_RESULT, the old mission

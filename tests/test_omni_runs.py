@@ -1,7 +1,7 @@
 """Issue 3: the omni airframe through the project's runner and ``hexsim run``.
 
 The paper's mission (seed 001, Section 4; missions/seed001_mission.plan) flown with
-``--airframe omni-hex --timed 10`` must show what Figs. 2-3 and DESIGN.md (seed 001) claim:
+``--airframe omni-hex --timed 10`` must show what Figs. 2-3 and docs/missions.md#seed-001-steps claim:
 position steps settle (2 %) within 6.5 s and attitude steps within 7.5 s, no overshoot, each
 command reached (1 cm, 0.5 deg), and position and attitude decoupled (under 2 cm of move
 during the pure rotations, under 0.5 deg during the pure translations). Also: a large

@@ -2,7 +2,7 @@
 
 Inputs are the trajectory loop's desired NED velocities, a heading reference and its rate;
 outputs are total thrust U1 and the heading, pitch and roll moments U2..U4 of eq. 3.
-Errata applied (DESIGN.md section 6):
+Errata applied (docs/errata.md#seed-000):
 
 * 1 - eq. 16's damping is ``-n2 dz2/dt``, i.e. damping on the measured acceleration; the
   printed ``+n2`` makes the velocity loop unstable (gain k2 / (1 - n2) < 0).

@@ -4,7 +4,7 @@ disturbance estimate.
 Controllers
 -----------
 ``lyapunov``
-    :func:`lyapunov_wrench`, eq. 29 of seed 001 with the errata of DESIGN.md section 6:
+    :func:`lyapunov_wrench`, eq. 29 of seed 001 with the errata of docs/errata.md#seed-001:
 
     * erratum 1 (eq. 25 and g_2): the feed-forward terms are ``-v_bar_dot``,
       ``-D~ w_bar_dot`` and ``[w~ x] D~ w_bar``; the printed derivatives of the errors make

@@ -7,7 +7,7 @@ non-singular (det = 8 (k^3 + l^3)), so eq. 9 is an exact inverse, computed once 
 (l, k) by Gauss-Jordan elimination and kept as a tuple of tuples; the per-call work is a
 pure-Python 6x6 multiply (this runs at 250 Hz next to the controller).
 
-The rotors are reversible (DESIGN.md seed 001 erratum 4): a negative thrust is a negative
+The rotors are reversible (seed 001 erratum 4, docs/errata.md): a negative thrust is a negative
 rotor speed, ``w = sign(f) sqrt(|f| / k_f)``, where eq. 9 writes ``sqrt(f / k_f)``.
 
 Saturation: when a thrust would leave ``[thrust_min_n, thrust_max_n]``, the whole wrench is
@@ -108,7 +108,7 @@ def thrust_to_rotor_speed(thrust_n: float, thrust_coeff: float) -> float:
     """Signed rotor speed of a reversible rotor, ``sign(f) sqrt(|f| / k_f)`` (erratum 4).
 
     The plant has its own copy of the rotor model (``sim.omni_hex``): the companion never
-    imports the plant (DESIGN.md section 2).
+    imports the plant (docs/architecture.md#import-rules).
     """
     return math.copysign(math.sqrt(abs(thrust_n) / thrust_coeff), thrust_n)
 

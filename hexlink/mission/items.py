@@ -6,7 +6,7 @@ params, x/y/z in the frame's own units, latitude/longitude in float degrees). A
 :func:`item_position_ned` converts an item's position to NED metres about home; how a
 mission is flown is :mod:`hexlink.navigation`'s business.
 
-Frames (DESIGN.md section 7): global AMSL (0, 5), global relative altitude (3, 6), global
+Frames (docs/missions.md#items): global AMSL (0, 5), global relative altitude (3, 6), global
 terrain altitude (10, 11; the ground is taken flat at home), local NED (1) and local ENU
 (4) in metres.
 """
