@@ -6,26 +6,33 @@ a C extension (unboxed floats, direct calls), so nothing is written twice and th
 interpreted source stays the reference that the tests check the build against
 (``tests/test_compiled_build.py``).
 
-No compilation, and the plain source is what runs, when:
+Whether to compile is decided when ``build_ext`` runs, from ``HEXLINK_COMPILE``:
 
-* the install is editable (``pip install -e .``): edits to a control law must take effect
-  without a rebuild, and a stale extension would silently shadow them;
-* ``HEXLINK_COMPILE=0`` is set (for instance on a machine without a C compiler);
-* mypyc cannot be imported.
+* ``1``: compile, and fail if that is impossible (no mypyc, no C compiler); in an
+  editable install the extensions are written beside the sources and shadow them until
+  deleted;
+* ``0``: never compile; the plain source is what runs;
+* unset or ``auto``: compile unless the install is editable (``pip install -e .``: edits to
+  a control law must take effect without a rebuild, and a stale extension would silently
+  shadow them) or mypyc cannot be imported, in which case the source is installed, saying so.
 
-``hexlink bench`` says which build it measured.
+Only ``build_ext`` calls mypyc (type check and C generation), so metadata-only runs
+(``egg_info``, ``dist_info``, pip's dependency resolution) never do. ``hexlink bench`` says
+which build it measured.
 """
 
 from __future__ import annotations
 
 import os
 import sys
+from importlib.machinery import EXTENSION_SUFFIXES
+from pathlib import Path
 
-from setuptools import setup
+from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 from setuptools.errors import CCompilerError, CompileError, ExecError, LinkError, PlatformError
 
-# The pure control laws and what they call at 250 Hz, and the planar plant's physics.
+# The pure control laws and what they call at 250 Hz, and the plants' physics.
 # Nothing here may do I/O; everything here is checked against its source by
 # tests/test_compiled_build.py.
 COMPILED_MODULES = [
@@ -49,39 +56,70 @@ COMPILED_MODULES = [
     "sim/omni_hex.py",
 ]
 
-
-# setuptools commands that build extensions; metadata-only runs (dist_info, egg_info) skip
-# mypyc's type check and code generation.
-_BUILD_COMMANDS = {"bdist_wheel", "build", "build_ext", "install"}
-
-
-def _wants_compiled_build() -> bool:
-    if os.environ.get("HEXLINK_COMPILE", "1").strip() == "0":
+def should_compile(setting: str | None, *, editable: bool, mypyc_importable: bool) -> bool:
+    """The decision described in the module docstring; a bad setting or an impossible
+    ``HEXLINK_COMPILE=1`` stops the build with one sentence."""
+    value = (setting or "auto").strip().lower()
+    if value == "0":
+        print("hexlink: HEXLINK_COMPILE=0, installing the control laws uncompiled", file=sys.stderr)
         return False
-    # setuptools' PEP 660 hook runs this file with the editable_wheel command.
-    return "editable_wheel" not in sys.argv and not _BUILD_COMMANDS.isdisjoint(sys.argv)
-
-
-def _ext_modules() -> list:
-    if not _wants_compiled_build():
-        return []
-    try:
-        from mypyc.build import mypycify
-    except ImportError:
+    if value == "1":
+        if not mypyc_importable:
+            raise SystemExit("hexlink: HEXLINK_COMPILE=1 but mypyc (part of mypy) cannot be "
+                             "imported: install mypy, or set HEXLINK_COMPILE=0.")
+        return True
+    if value != "auto":
+        raise SystemExit(f"hexlink: HEXLINK_COMPILE must be 1, 0 or auto, not {setting!r}.")
+    if editable:
+        print("hexlink: editable install, the control laws run from their source (uncompiled)",
+              file=sys.stderr)
+        return False
+    if not mypyc_importable:
         print("hexlink: mypyc not available, installing the control laws uncompiled", file=sys.stderr)
-        return []
-    extensions = mypycify(COMPILED_MODULES, opt_level="3", debug_level="0")
-    for extension in extensions:
-        # Fused multiply-add would round differently from the interpreter (aarch64 has it
-        # by default): compiled and interpreted steps must agree to the last bit.
-        extension.extra_compile_args = [*extension.extra_compile_args, "-ffp-contract=off"]
-    return extensions
+        return False
+    return True
+
+
+def _mypyc_importable() -> bool:
+    try:
+        import mypyc.build  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 class _BuildExt(build_ext):
-    """build_ext that says how to install anyway when the C compiler is missing or fails."""
+    """build_ext that decides whether to compile, runs mypyc only then, and says how to
+    install anyway when the C compiler is missing or fails.
+
+    ``ext_modules`` holds a placeholder so that setuptools runs this command at all; it is
+    replaced here by mypyc's extensions, or by nothing.
+    """
 
     def run(self) -> None:
+        editable = bool(self.editable_mode or self.inplace)
+        if not should_compile(os.environ.get("HEXLINK_COMPILE"), editable=editable,
+                              mypyc_importable=_mypyc_importable()):
+            self._build_nothing()
+            return
+        from mypyc.build import mypycify
+
+        extensions = mypycify(COMPILED_MODULES, opt_level="3", debug_level="0")
+        for extension in extensions:
+            # Fused multiply-add would round differently from the interpreter (aarch64 has it
+            # by default): compiled and interpreted steps must agree to the last bit.
+            extension.extra_compile_args = [*extension.extra_compile_args, "-ffp-contract=off"]
+        self.distribution.ext_modules = extensions
+        # This command was finalized over the placeholder, and setuptools annotates each
+        # extension as it finalizes: finalize it again over the real list, keeping the two
+        # flags that editable_wheel and bdist_wheel set on it directly.
+        inplace, editable_mode = self.inplace, self.editable_mode
+        self.distribution.reinitialize_command(self)
+        self.inplace, self.editable_mode = inplace, editable_mode
+        self.ensure_finalized()
+        self._remove_stale_extensions(keep={
+            os.path.abspath(os.path.join(self.build_lib, self.get_ext_filename(self.get_ext_fullname(ext.name))))
+            for ext in self.extensions})
         try:
             super().run()
         except (CCompilerError, CompileError, ExecError, LinkError, PlatformError) as exc:
@@ -90,5 +128,27 @@ class _BuildExt(build_ext):
                 "the Python headers, or set HEXLINK_COMPILE=0 to install them uncompiled."
             ) from exc
 
+    def _remove_stale_extensions(self, keep: set[str]) -> None:
+        """Delete the extensions of an earlier build that this one does not make: the build
+        directory is reused between installs, and whatever it holds is installed."""
+        stale = [path for path in Path(self.build_lib).rglob("*")
+                 if path.name.endswith(tuple(EXTENSION_SUFFIXES)) and os.path.abspath(path) not in keep]
+        for path in stale:
+            path.unlink()
+        if stale:
+            print(f"hexlink: removed {len(stale)} compiled module(s) that an earlier build left in "
+                  f"{self.build_lib}", file=sys.stderr)
 
-setup(ext_modules=_ext_modules(), cmdclass={"build_ext": _BuildExt})
+    def _build_nothing(self) -> None:
+        self.extensions = []
+        self.distribution.ext_modules = []
+        self._remove_stale_extensions(keep=set())
+        # bdist_wheel tagged the wheel for this platform before the build, because of the
+        # placeholder; with nothing compiled it is pure Python after all.
+        wheel = self.distribution.get_command_obj("bdist_wheel", create=False)
+        if wheel is not None:
+            wheel.root_is_pure = True
+
+
+setup(ext_modules=[Extension("hexlink._compiled_by_build_ext", sources=[])],
+      cmdclass={"build_ext": _BuildExt})
