@@ -201,7 +201,8 @@ def _return_legs(position: Sequence[float], settings: NavSettings, *, radius: fl
 
 def hold_plan(position: Sequence[float], settings: NavSettings) -> tuple[Waypoint, ...]:
     """HOLD: one waypoint where the vehicle is (seq -1)."""
-    return (Waypoint(tuple(position), acceptance_radius_m=settings.acceptance_radius_m, seq=-1),)
+    return (Waypoint((position[0], position[1], position[2]),
+                     acceptance_radius_m=settings.acceptance_radius_m, seq=-1),)
 
 
 def takeoff_plan(position: Sequence[float], altitude_m: float,
