@@ -15,15 +15,17 @@ that packet only and never leaves a parser out of step for the next datagram. Pa
 id the caller does not ask for are CRC-checked but not decoded (decoding builds a Python
 object per field: it is the costly half at 250 Hz).
 
-Signing (MAVLINK.md "Signing"): with ``signing_key`` every packet sent is signed; received
-packets are still delivered when unsigned or wrongly signed, with ``msg._signed`` False, so
-that the vehicle (which knows which messages change anything) decides what to refuse.
-Pass ``accept_unsigned`` to refuse at the link instead.
+Signing (MAVLINK.md "Signing"): with ``signing_key`` every packet sent is signed, the
+precompiled :meth:`UdpEndpoint.pack_fast` too (the plant link); received packets are still
+delivered when unsigned or wrongly signed, with ``msg._signed`` and :attr:`Packet.signed`
+False, so that the vehicle (which knows which messages change anything) or the plant
+decides what to refuse. Pass ``accept_unsigned`` to refuse at the link instead.
 """
 
 from __future__ import annotations
 
 import errno
+import hashlib
 import select
 import socket
 import struct
@@ -88,6 +90,8 @@ class Packet(NamedTuple):
 
     ``msg`` is the decoded pymavlink message, or None when its id was not asked for
     (``raw`` is then CRC-checked but not decoded). ``raw`` is the packet exactly as it came.
+    ``signed``: it carried a valid, fresh signature under the endpoint's key (always False
+    on a link without a key), whether or not ``msg`` was decoded.
     """
 
     msgid: int
@@ -95,6 +99,7 @@ class Packet(NamedTuple):
     compid: int
     raw: bytes
     msg: object | None
+    signed: bool = False
 
 
 @dataclass
@@ -162,13 +167,28 @@ def _crc_ok(packet: bytes, msgid: int, trailer: int) -> bool:
 _V2_HEADER = struct.Struct("<BBBBBBBHB")
 
 
+def _signature(signing, packet: bytes) -> bytes:
+    """The 13-byte signature block of a framed, signed-flagged packet (MAVLink 2 signing:
+    link id, 48-bit timestamp, first 6 bytes of SHA-256(key + packet + link id + timestamp)).
+
+    ``signing`` is a pymavlink ``MAVLinkSigning``: its timestamp is used, then moved on by
+    one tick, as pymavlink's own packer does, so packets packed either way share one
+    strictly increasing stream of timestamps.
+    """
+    stamp = signing.timestamp
+    signing.timestamp = stamp + 1
+    block = bytes((signing.link_id,)) + stamp.to_bytes(6, "little")
+    return block + hashlib.sha256(signing.secret_key + packet + block).digest()[:6]
+
+
 class MessageLayout:
     """One message type's wire layout, precompiled: pack and unpack without pymavlink objects.
 
     The 250 Hz messages of the plant link (ODOMETRY, HIL_STATE_QUATERNION,
     HIL_ACTUATOR_CONTROLS) go through this: the bytes are exactly pymavlink's (MAVLink 2,
-    unsigned, trailing zeros stripped; tests compare them), at a fraction of the cost.
-    Values are in wire order (pymavlink's ``ordered_fieldnames``, arrays flattened).
+    trailing zeros stripped, signed when given a signing state; tests compare them), at a
+    fraction of the cost. Values are in wire order (pymavlink's ``ordered_fieldnames``,
+    arrays flattened).
     """
 
     def __init__(self, msgclass):
@@ -179,13 +199,18 @@ class MessageLayout:
         self._extra = bytes((msgclass.crc_extra,))
         self._id_low, self._id_high = self.msgid & 0xFFFF, self.msgid >> 16
 
-    def pack(self, seq: int, src_system: int, src_component: int, *values) -> bytes:
-        """The packet of ``values`` (wire order) with the given sequence number and identity."""
+    def pack(self, seq: int, src_system: int, src_component: int, *values, signing=None) -> bytes:
+        """The packet of ``values`` (wire order) with the given sequence number and identity;
+        signed with ``signing`` (a pymavlink ``MAVLinkSigning`` with a key) if given."""
         payload = self.struct.pack(*values).rstrip(b"\x00") or b"\x00"
-        header = _V2_HEADER.pack(_V2, len(payload), 0, 0, seq, src_system, src_component,
+        flags = 0 if signing is None else _IFLAG_SIGNED
+        header = _V2_HEADER.pack(_V2, len(payload), flags, 0, seq, src_system, src_component,
                                  self._id_low, self._id_high)
         crc = _mcrf4xx(self._extra, _mcrf4xx(payload, _mcrf4xx(header[1:])))
-        return header + payload + crc.to_bytes(2, "little")
+        packet = header + payload + crc.to_bytes(2, "little")
+        if signing is not None:
+            packet += _signature(signing, packet)
+        return packet
 
     def unpack(self, raw: bytes) -> tuple:
         """The values (wire order) of a CRC-checked packet of this type (v1 or v2)."""
@@ -277,9 +302,10 @@ class UdpEndpoint:
         return data
 
     def pack_fast(self, layout: MessageLayout, *values) -> bytes:
-        """:meth:`pack` through a precompiled :class:`MessageLayout` (unsigned links only)."""
+        """:meth:`pack` through a precompiled :class:`MessageLayout` (signed with a key)."""
         mav = self.mav
-        data = layout.pack(mav.seq, mav.srcSystem, mav.srcComponent, *values)
+        signing = mav.signing if mav.signing.sign_outgoing else None
+        data = layout.pack(mav.seq, mav.srcSystem, mav.srcComponent, *values, signing=signing)
         mav.seq = (mav.seq + 1) & 0xFF
         return data
 
@@ -329,6 +355,23 @@ class UdpEndpoint:
         except ConnectionRefusedError:
             return [], ("", 0)  # an ICMP error for an earlier send: nothing to read
         return self.parse(data, address[:2]), address[:2]
+
+    def receive_bytes_nowait(self) -> tuple[bytes, Address] | None:
+        """The next waiting datagram, unparsed, and its source, or None if none waits.
+
+        For loops that look at the source before spending anything on the bytes (the
+        plant drops strangers' datagrams unparsed); hand the bytes to :meth:`parse`, which
+        counts them. An ICMP error for an earlier send is skipped, not returned.
+        """
+        for _ in range(2):
+            try:
+                data, address = self._sock.recvfrom(_MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return None
+            except ConnectionRefusedError:
+                continue
+            return data, address[:2]
+        return None
 
     def receive_datagram(self, timeout_s: float) -> tuple[bytes, Address] | None:
         """The next datagram, unparsed, and its source within ``timeout_s``, or None.
@@ -402,7 +445,7 @@ class UdpEndpoint:
             msg = self.mav.decode(bytearray(raw))
         except Exception:  # noqa: BLE001 - pymavlink raises MAVError and, on odd payloads, more
             return None
-        return Packet(msgid, sysid, compid, raw, msg if wanted else None)
+        return Packet(msgid, sysid, compid, raw, msg if wanted else None, bool(getattr(msg, "_signed", False)))
 
 
 def _bound_socket(bind: Address) -> socket.socket:

@@ -5,12 +5,34 @@ returns datagrams to send, so every rule below is testable without sleeping. :fu
 is the thin I/O loop around it (one :class:`hexlink.link.UdpEndpoint`, the ``--drop``
 fault injection, signals).
 
+Pairing
+-------
+The plant link is a pairing, not a broadcast: the plant has one companion and talks to
+nobody else.
+
+* It takes the first source address that sends a valid HEARTBEAT or controls it accepts
+  (``companion`` given: only that address, ever; ``hexsim plant --companion``).
+* Any other source is foreign: its datagrams are dropped on their source address alone,
+  before any parsing (:meth:`PlantServer.admits`), so they change nothing, cost almost
+  nothing, and no state goes to them. Counted (``foreign_datagrams``), said once per source.
+* It re-pairs only after its companion has been silent (no valid HEARTBEAT or controls) for
+  ``repair_after_s`` of wall time, 3 s by default, in lockstep too: the companion sends a
+  HEARTBEAT every second even when it has no state to answer, so 3 s is three of them lost
+  in a row, never one late packet, and a restarted companion (a new ephemeral port) takes
+  over within seconds. Wall time, not sim time, because lockstep holds sim time while the
+  companion is silent, so sim time would never let a new one in.
+* Signed link (``signing_key``, ``hexsim plant --signing-key``, MAVLink 2 signing as on the
+  GCS link): what the plant sends is signed, and only packets with a valid, fresh signature
+  count, for pairing as for everything else; unsigned, wrongly signed or replayed ones are
+  counted (``unsigned_refused``), said once per source, and ignored. A signed packet from a
+  foreign source is foreign.
+
 Protocol (DESIGN.md section 4)
 ------------------------------
 * In: HIL_ACTUATOR_CONTROLS, ``controls[0..5]`` = thrust / thrust_max (0..1 planar,
   -1..1 omni), ``mode`` bit MAV_MODE_FLAG_SAFETY_ARMED (clear: motors off), ``flags`` bit 0
   lockstep, ``time_usec`` = the plant time the command answers. HEARTBEAT.
-* Out, to the last sender of a valid HEARTBEAT or accepted command: ODOMETRY and
+* Out, to the companion (see Pairing): ODOMETRY and
   HIL_STATE_QUATERNION in one datagram per control period, HEARTBEAT at 1 Hz (wall).
   ODOMETRY: ``frame_id`` = ``child_frame_id`` = MAV_FRAME_LOCAL_NED, so position *and
   velocity* are NED (MAVLink reads the velocity in ``child_frame_id``); quaternion body
@@ -41,6 +63,18 @@ exactly as ``sim/closed_loop.py`` counts it, ``time_usec = steps * 1e6 / physics
 
 Garbage, bad CRCs (counted by the endpoint), NaN or out-of-range controls (counted here)
 are dropped; the last valid command stays.
+
+Floods
+------
+:func:`serve` reads datagrams one by one and, before each, compares the wall clock with
+:meth:`PlantServer.next_wakeup`: once a state, a re-send, a heartbeat or the motor cut is
+due, it stops reading and runs :meth:`PlantServer.poll` first, so a flood on the plant port
+(garbage, strangers' heartbeats, tens of thousands of datagrams a second) delays what the
+plant owes by a few reads at most (16 per pass are always read, so that a plant that is
+always behind still hears its companion). Foreign datagrams cost a ``recvfrom`` and an
+address comparison; only the companion's are parsed (and, on a signed link, verified).
+While the plant may pair (no companion yet, or its companion silent past the re-pair
+timeout) every source's datagrams are parsed: a new companion's first packet must count.
 """
 
 from __future__ import annotations
@@ -54,12 +88,14 @@ from dataclasses import dataclass
 
 from hexlink.airframe import Airframe, OmniHexParams, PlanarHexParams
 from hexlink.link import Address, MessageLayout, UdpEndpoint, mavlink
+from hexlink.signing import setup_signing, signing_timestamp
 from hexlink.state import VehicleState
 from sim import omni_hex, planar_hex
 from sim.wind import CALM, Wind
 
 __all__ = [
     "DEFAULT_HOME",
+    "DEFAULT_REPAIR_AFTER_S",
     "PLANT_COMPONENT_ID",
     "PlantCounters",
     "PlantServer",
@@ -67,6 +103,7 @@ __all__ = [
 ]
 
 DEFAULT_HOME = (47.397742, 8.545594, 488.0)  # PX4 SITL's default home (lat, lon, alt AMSL)
+DEFAULT_REPAIR_AFTER_S = 3.0  # wall s of companion silence before another may pair (docstring)
 PLANT_COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the world is not an autopilot component
 _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _LOCKSTEP_FLAG = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
@@ -82,6 +119,7 @@ _MAX_LAG_PERIODS = 5  # real time: a plant this many control periods behind skip
 _G0 = 9.80665  # mG of HIL_STATE_QUATERNION
 _EARTH_A = 6378137.0  # WGS84
 _EARTH_E2 = 6.69437999014e-3
+_MAX_REPORTED_SOURCES = 16  # per kind of notice: a spoofed flood must not flood stderr too
 
 
 def _stderr(line: str) -> None:
@@ -101,6 +139,9 @@ class PlantCounters:
     dropped_in: int = 0  # --drop
     dropped_out: int = 0
     lag_skips: int = 0  # real time: the plant fell behind and skipped ahead
+    foreign_datagrams: int = 0  # from a source that is not the companion: dropped unparsed
+    unsigned_refused: int = 0  # signed link: packets without a valid, fresh signature
+    pairings: int = 0  # companions taken (1 in a normal run; more after re-pairings)
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.__dict__)
@@ -143,9 +184,15 @@ class PlantServer:
     resend_s : lockstep, first re-send of an unanswered state after this wall time.
     cut_after_s : real time, cut the motors after this long without valid controls.
     wind, velocity_product_terms : the planar plant's aerodynamics (:mod:`sim.aero_options`).
+    companion : the only address the plant pairs with, or None for the first valid peer.
+    repair_after_s : wall s of companion silence after which another source may pair.
+    signing_key : 32-byte MAVLink 2 signing key: sign what is sent and accept only
+        packets whose :attr:`hexlink.link.Packet.signed` is True (the endpoint that parses
+        them must have the same key). Call :meth:`sync_signing_clock` with the Unix time.
     say : where one-line notices go (stderr).
 
-    Use: feed :meth:`handle` each received datagram's packets, call :meth:`poll` at
+    Use: ask :meth:`admits` about each datagram's source before parsing it (or not: handle
+    asks too), feed :meth:`handle` the packets of those admitted, call :meth:`poll` at
     :meth:`next_wakeup` at the latest; both return ``(datagram, address)`` pairs to send.
     """
 
@@ -162,6 +209,9 @@ class PlantServer:
         cut_after_s: float = 0.5,
         wind: Wind = CALM,
         velocity_product_terms: bool = False,
+        companion: Address | None = None,
+        repair_after_s: float = DEFAULT_REPAIR_AFTER_S,
+        signing_key: bytes | None = None,
         say: Callable[[str], None] = _stderr,
     ):
         ratio = round(control_period_s * physics_rate_hz)
@@ -169,6 +219,8 @@ class PlantServer:
             raise ValueError("the control period must be a whole number of physics steps")
         if not (speed > 0.0 and math.isfinite(speed)):
             raise ValueError("speed must be a positive number")
+        if not repair_after_s > 0.0:
+            raise ValueError("repair_after_s must be a positive number of seconds")
         self.lockstep = lockstep
         self.speed = speed
         self.ratio = ratio
@@ -183,6 +235,12 @@ class PlantServer:
         # restarted plant as a reset even when the new plant's clock has passed the old one.
         self.reset_counter = random.SystemRandom().randrange(256)
         self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=PLANT_COMPONENT_ID)
+        self.signed = signing_key is not None
+        if signing_key is not None:
+            # The timestamp starts at 0 here (no clock in this class) and follows the wall
+            # clock through sync_signing_clock.
+            setup_signing(self.mav, signing_key, unix_time_s=0.0)
+        self._signing = self.mav.signing if self.signed else None
         self._geo = _flat_earth(home)
         # World.
         self.steps = 0
@@ -191,6 +249,10 @@ class PlantServer:
         self._previous_velocity = (0.0, 0.0, 0.0)
         # Link.
         self.peer: Address | None = None
+        self.companion = companion
+        self.repair_after_s = repair_after_s
+        self._last_heard = -math.inf  # wall s of the companion's last valid packet
+        self._reported: dict[str, set[Address]] = {}
         self._next_heartbeat = -math.inf
         self._state_datagram: bytes | None = None
         self._state_time_us = -1
@@ -221,21 +283,70 @@ class PlantServer:
 
     # --- input --------------------------------------------------------------------------
 
+    def admits(self, address: Address, now: float) -> bool:
+        """Whether a datagram from ``address`` at ``now`` (wall s) is worth parsing.
+
+        True for the companion, and for anyone while the plant may pair (no companion yet,
+        or the companion silent for ``repair_after_s``; with a fixed ``companion`` only for
+        that address). False for a foreign source: counted, said once per source.
+        """
+        if address == self.peer:
+            return True
+        if self.companion is not None:
+            if address == self.companion:
+                return True
+        elif self.peer is None or now - self._last_heard >= self.repair_after_s:
+            return True
+        self.counters.foreign_datagrams += 1
+        self._say_once("foreign", address, f"hexsim plant: ignoring {_text(address)}: not the plant's companion "
+                       f"{_text(self.companion or self.peer)} (its datagrams are counted and dropped)")
+        return False
+
     def handle(self, packets: Sequence, address: Address, now: float) -> list[tuple[bytes, Address]]:
         """Act on the packets of one datagram from ``address`` received at ``now`` (wall s)."""
+        if not self.admits(address, now):
+            return []
         out: list[tuple[bytes, Address]] = []
         for packet in packets:
-            if packet.msgid == _HIL_ACTUATOR_CONTROLS:
+            msgid = packet.msgid
+            if msgid != _HIL_ACTUATOR_CONTROLS and msgid != _HEARTBEAT:
+                continue
+            if self.signed and not packet.signed:
+                self.counters.unsigned_refused += 1
+                self._say_once("unsigned", address, f"hexsim plant: refusing packets from {_text(address)} without a "
+                               "valid signature: the plant link is signed (counted and dropped)")
+                continue
+            if address == self.peer:
+                self._last_heard = now
+            if msgid == _HIL_ACTUATOR_CONTROLS:
                 out += self._on_controls(_CONTROLS.unpack(packet.raw), address, now)
-            elif packet.msgid == _HEARTBEAT:
+            else:
                 out += self._on_peer(address, now)
         return out
+
+    def _pair(self, address: Address, now: float) -> None:
+        """Take ``address`` as the companion (the caller has checked that it may)."""
+        if self.peer is not None:
+            self.say(f"hexsim plant: companion {_text(self.peer)} silent for {now - self._last_heard:.1f} s: "
+                     f"paired with {_text(address)} instead")
+        self.peer = address
+        self._last_heard = now
+        self.counters.pairings += 1
+
+    def _say_once(self, kind: str, address: Address, line: str) -> None:
+        reported = self._reported.setdefault(kind, set())
+        if address in reported or len(reported) > _MAX_REPORTED_SOURCES:
+            return
+        reported.add(address)
+        if len(reported) > _MAX_REPORTED_SOURCES:
+            line = f"hexsim plant: more than {_MAX_REPORTED_SOURCES} {kind} sources: counted, no longer said"
+        self.say(line)
 
     def _on_peer(self, address: Address, now: float) -> list[tuple[bytes, Address]]:
         """A valid sender: answer it from now on; in lockstep give it the awaited state."""
         if address == self.peer:
             return []
-        self.peer = address
+        self._pair(address, now)
         self._next_heartbeat = now
         if self.lockstep:
             return self._send_state(now, fresh=self._state_datagram is None)
@@ -258,7 +369,8 @@ class PlantServer:
             self.counters.controls_stale += 1
             return []
         self.counters.controls_applied += 1
-        self.peer = address  # the plant answers whoever commands it
+        if address != self.peer:  # admitted, so it may pair: its controls are accepted
+            self._pair(address, now)
         out: list[tuple[bytes, Address]] = []
         self._last_controls_time_us = stamp
         self._last_controls_wall = now
@@ -277,6 +389,17 @@ class PlantServer:
         return out
 
     # --- timers -------------------------------------------------------------------------
+
+    def sync_signing_clock(self, unix_time_s: float) -> None:
+        """Signed link: keep the outgoing signing timestamp at least the wall clock.
+
+        Each signed packet moves the timestamp on by one 10 us tick only, 2.5 ms per second
+        at 250 Hz, so a long-running plant would fall minutes behind, and a companion
+        started later takes a new stream more than a minute older than its own clock for a
+        replay and refuses it (MAVLink 2 signing). Monotonic: it never goes back.
+        """
+        if self._signing is not None:
+            self._signing.timestamp = max(self._signing.timestamp, signing_timestamp(unix_time_s))
 
     def poll(self, now: float) -> list[tuple[bytes, Address]]:
         """Whatever is due at ``now`` (wall s): physics (real time), re-sends, heartbeats."""
@@ -376,7 +499,7 @@ class PlantServer:
 
     def _pack_fast(self, layout: MessageLayout, *values) -> bytes:
         mav = self.mav
-        data = layout.pack(mav.seq, mav.srcSystem, PLANT_COMPONENT_ID, *values)
+        data = layout.pack(mav.seq, mav.srcSystem, PLANT_COMPONENT_ID, *values, signing=self._signing)
         mav.seq = (mav.seq + 1) & 0xFF
         return data
 
@@ -429,8 +552,14 @@ class PlantServer:
             e = endpoint.counters
             parts += [f"{e.bad_packets} bad packets", f"{e.unknown_packets} unknown"]
         parts += [f"{c.states_sent} states sent", f"{c.resends} re-sends", f"{c.motor_cuts} motor cuts",
-                  f"{c.lag_skips} lag skips", f"dropped {c.dropped_in} in / {c.dropped_out} out"]
+                  f"{c.lag_skips} lag skips", f"dropped {c.dropped_in} in / {c.dropped_out} out",
+                  f"{c.foreign_datagrams} foreign datagrams", f"{c.unsigned_refused} unsigned refused",
+                  f"{c.pairings} pairings"]
         return "hexsim plant: stats: " + ", ".join(parts)
+
+
+def _text(address: Address | None) -> str:
+    return "nobody" if address is None else f"{address[0]}:{address[1]}"
 
 
 def _int16(v: float) -> int:
@@ -459,7 +588,11 @@ def _flat_earth(home: tuple[float, float, float]) -> Callable[[float, float, flo
     return geo
 
 
-_MAX_DATAGRAMS_PER_PASS = 256  # per pass of serve(): the rest waits for the next one
+_MAX_DATAGRAMS_PER_PASS = 256  # then should_stop and the signing clock get a look in
+# Read even when something is already due, so that a plant that is always behind (real time
+# at a speed the machine cannot follow) still hears its companion; a flood costs at most
+# this many reads (a foreign one: a recvfrom and a comparison, microseconds) per pass.
+_MIN_DATAGRAMS_PER_PASS = 16
 
 
 def serve(
@@ -470,13 +603,21 @@ def serve(
     drop: float = 0.0,
     seed: int | None = None,
     clock: Callable[[], float] = time.monotonic,
+    unix_clock: Callable[[], float] = time.time,
 ) -> None:
     """Run ``server`` on ``endpoint`` until ``should_stop()``; every wait has a timeout.
 
-    ``drop``: each datagram in and out is lost with this probability (seeded ``seed``).
+    ``drop``: each datagram in (from an admitted source) and out is lost with this
+    probability (seeded ``seed``). ``clock``: wall s for the server; ``unix_clock``: the
+    Unix time of a signed link's timestamps.
+
+    Order (module docstring, Floods): past the first few of a pass, a datagram is read
+    only while nothing is due; a foreign one is dropped on its source address
+    (:meth:`PlantServer.admits`) unparsed.
     """
     rng = random.Random(seed)
     counters = server.counters
+    signed = server.signed
 
     def send(out: list[tuple[bytes, Address]]) -> None:
         for data, address in out:
@@ -486,18 +627,27 @@ def serve(
             endpoint.send_bytes(data, address)
 
     while not should_stop():
+        if signed:
+            server.sync_signing_clock(unix_clock())
         now = clock()
-        timeout = min(server.next_wakeup(now) - now, 0.1)
-        if timeout > 0.0:
-            endpoint.wait(timeout)
-        for _ in range(_MAX_DATAGRAMS_PER_PASS):  # a flood must not starve the clock
-            got = endpoint.receive_nowait()
+        due = server.next_wakeup(now)
+        if due > now:
+            endpoint.wait(min(due - now, 0.1))
+        for k in range(_MAX_DATAGRAMS_PER_PASS):
+            now = clock()
+            if now >= due and k >= _MIN_DATAGRAMS_PER_PASS:
+                break  # what is owed goes first; the rest of the queue waits for it
+            got = endpoint.receive_bytes_nowait()
             if got is None:
                 break
-            packets, address = got
+            data, address = got
+            if not server.admits(address, now):
+                continue
             if drop and rng.random() < drop:
                 counters.dropped_in += 1
                 continue
+            packets = endpoint.parse(data, address)
             if packets:
-                send(server.handle(packets, address, clock()))
+                send(server.handle(packets, address, now))
+                due = server.next_wakeup(now)
         send(server.poll(clock()))

@@ -3,6 +3,10 @@
 The first stdout line says where it listens (``--port 0`` takes a free port, and that line
 is how ``hexlink sitl`` learns it); notices go to stderr one line each; SIGINT or SIGTERM
 stops it with a stats line.
+
+The plant pairs with one companion (``sim.plant``, Pairing): the first valid sender, or
+only ``--companion HOST:PORT``; ``--signing-key FILE`` signs the link both ways (the
+companion's plant-link endpoint needs the same key).
 """
 
 from __future__ import annotations
@@ -12,15 +16,17 @@ import gc
 import math
 import os
 import signal
+import socket
 import sys
 
 from hexlink.airframe import load_airframe
 from hexlink.errors import UserError
-from hexlink.link import DEFAULT_HOST, PLANT_PORT, UdpEndpoint
+from hexlink.link import DEFAULT_HOST, PLANT_PORT, Address, UdpEndpoint
+from hexlink.signing import load_signing_key
 from sim import aero_options
-from sim.plant import DEFAULT_HOME, PlantServer, serve
+from sim.plant import DEFAULT_HOME, DEFAULT_REPAIR_AFTER_S, PlantServer, serve
 
-__all__ = ["add_arguments", "parse_home", "run"]
+__all__ = ["add_arguments", "parse_companion", "parse_home", "run"]
 
 # Nothing is decoded into pymavlink objects: the plant reads HIL_ACTUATOR_CONTROLS through a
 # precompiled layout and HEARTBEAT by its id (both CRC-checked by the endpoint).
@@ -47,6 +53,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--home", default=None, metavar="LAT,LON,ALT",
                         help="geodetic position of NED (0, 0, 0) for HIL_STATE_QUATERNION "
                              "(default: PX4's SITL home)")
+    link = parser.add_argument_group(
+        "companion link",
+        "The plant talks to one companion only. By default that is the first source of a valid "
+        "HEARTBEAT or accepted controls; every other source is ignored (its datagrams are counted "
+        f"and dropped unread) until the companion has been silent for {DEFAULT_REPAIR_AFTER_S:g} s "
+        "of wall time, after which the next valid sender takes over (a restarted companion).")
+    link.add_argument("--companion", metavar="HOST:PORT", default=None,
+                      help="pair only with this address, the one the companion's plant-link socket "
+                           "sends from, and never with anyone else (no taking over after silence)")
+    link.add_argument("--signing-key", metavar="FILE", default=None,
+                      help="MAVLink 2 signing on the plant link: a file holding the passphrase (key = "
+                           "its SHA-256, as hexlink's --signing-key); everything the plant sends is "
+                           "signed, and packets without a valid signature are counted and ignored")
 
 
 def parse_home(text: str | None) -> tuple[float, float, float]:
@@ -60,6 +79,25 @@ def parse_home(text: str | None) -> tuple[float, float, float]:
     if not (abs(lat) <= 90.0 and abs(lon) <= 180.0 and math.isfinite(alt)):
         raise UserError(f"--home {text!r} is not a position: latitude within 90, longitude within 180 deg")
     return lat, lon, alt
+
+
+def parse_companion(text: str | None) -> Address | None:
+    """``HOST:PORT`` as the (IPv4 address, port) datagrams from the companion come from."""
+    if text is None:
+        return None
+    host, sep, port = text.rpartition(":")
+    try:
+        number = int(port) if sep and host else 0
+    except ValueError:
+        number = 0
+    if not 1 <= number <= 65535:
+        raise UserError(f"--companion {text!r} is not HOST:PORT with a port 1-65535 (such as 127.0.0.1:14540)")
+    try:
+        # Compared with datagrams' source addresses, which are numeric IPv4.
+        found = socket.getaddrinfo(host, number, socket.AF_INET, socket.SOCK_DGRAM)
+    except (OSError, UnicodeError):
+        raise UserError(f"--companion {text!r}: {host!r} is not an IPv4 address or a known host name") from None
+    return found[0][4][0], number
 
 
 def _or_orphaned(should_stop):
@@ -96,9 +134,14 @@ def run(args: argparse.Namespace) -> int:
     if airframe.kind == "omni-hex":
         aero_options.refuse_for_omni(args)
     wind = aero_options.wind(args)
+    companion = parse_companion(args.companion)
+    key = None if args.signing_key is None else load_signing_key(args.signing_key)
     server = PlantServer(airframe, lockstep=args.lockstep, speed=args.speed, home=home, wind=wind,
-                         velocity_product_terms=args.velocity_products)
-    endpoint = UdpEndpoint((args.bind, args.port), src_component=server.mav.srcComponent, decode_ids=_DECODE)
+                         velocity_product_terms=args.velocity_products, companion=companion, signing_key=key)
+    # With a key the endpoint verifies every packet and hands unsigned ones on marked
+    # (Packet.signed False): the server refuses and counts them.
+    endpoint = UdpEndpoint((args.bind, args.port), src_component=server.mav.srcComponent, decode_ids=_DECODE,
+                           signing_key=key)
     stop = {"now": False}
 
     def on_signal(signum, frame) -> None:
@@ -109,6 +152,10 @@ def run(args: argparse.Namespace) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     mode = "lockstep" if args.lockstep else f"real time x{args.speed:g}"
     mode += "".join(f", {option}" for option in aero_options.plant_argv(args))
+    if companion is not None:
+        mode += f", companion {companion[0]}:{companion[1]} only"
+    if key is not None:
+        mode += ", signed link"
     host, port = endpoint.address
     print(f"hexsim plant: {airframe.kind}, {mode}, listening on {host}:{port}", flush=True)
     # Keep the startup objects (modules, pymavlink's tables) out of full collections: a full
