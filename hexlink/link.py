@@ -56,6 +56,7 @@ __all__ = [
     "frame_size",
     "mavlink",
     "parse_address",
+    "resigned",
 ]
 
 DEFAULT_HOST = "127.0.0.1"
@@ -179,6 +180,26 @@ def _signature(signing, packet: bytes) -> bytes:
     signing.timestamp = stamp + 1
     block = bytes((signing.link_id,)) + stamp.to_bytes(6, "little")
     return block + hashlib.sha256(signing.secret_key + packet + block).digest()[:6]
+
+
+def resigned(data: bytes, signing) -> bytes:
+    """``data`` (framed packets, as sent) with every signed packet signed again, afresh.
+
+    A re-sent datagram must not be a byte-identical copy on a signed link: the receiver has
+    seen its signatures' timestamps and takes the copy for a replay. The packets' contents
+    (sequence numbers included) stay as they were; only the signature blocks are new.
+    """
+    out = []
+    i, n = 0, len(data)
+    while i < n:
+        size = frame_size(data, i) or n - i
+        packet = data[i:i + size]
+        if packet[0] == _V2 and len(packet) > 3 and packet[2] & _IFLAG_SIGNED:
+            body = packet[:-_SIGNATURE_LEN]
+            packet = body + _signature(signing, body)
+        out.append(packet)
+        i += size
+    return b"".join(out)
 
 
 class MessageLayout:

@@ -87,7 +87,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from hexlink.airframe import Airframe, OmniHexParams, PlanarHexParams
-from hexlink.link import Address, MessageLayout, UdpEndpoint, mavlink
+from hexlink.link import Address, MessageLayout, UdpEndpoint, mavlink, resigned
 from hexlink.signing import setup_signing, signing_timestamp
 from hexlink.state import VehicleState
 from sim import omni_hex, planar_hex
@@ -253,6 +253,7 @@ class PlantServer:
         self.repair_after_s = repair_after_s
         self._last_heard = -math.inf  # wall s of the companion's last valid packet
         self._reported: dict[str, set[Address]] = {}
+        self._last_controls_raw = b""  # signed link: the last applied controls packet
         self._next_heartbeat = -math.inf
         self._state_datagram: bytes | None = None
         self._state_time_us = -1
@@ -312,6 +313,12 @@ class PlantServer:
             if msgid != _HIL_ACTUATOR_CONTROLS and msgid != _HEARTBEAT:
                 continue
             if self.signed and not packet.signed:
+                if packet.raw == self._last_controls_raw:
+                    # The companion's re-sent answer to a re-sent state that its first copy
+                    # had already answered: a duplicate (its signature is a replay), stale
+                    # as it is on an unsigned link.
+                    self.counters.controls_stale += 1
+                    continue
                 self.counters.unsigned_refused += 1
                 self._say_once("unsigned", address, f"hexsim plant: refusing packets from {_text(address)} without a "
                                "valid signature: the plant link is signed (counted and dropped)")
@@ -319,7 +326,10 @@ class PlantServer:
             if address == self.peer:
                 self._last_heard = now
             if msgid == _HIL_ACTUATOR_CONTROLS:
+                applied = self.counters.controls_applied
                 out += self._on_controls(_CONTROLS.unpack(packet.raw), address, now)
+                if self.signed and self.counters.controls_applied != applied:
+                    self._last_controls_raw = packet.raw
             else:
                 out += self._on_peer(address, now)
         return out
@@ -486,6 +496,10 @@ class PlantServer:
             self._state_datagram = self._pack_state()
             self._state_time_us = self.time_us
             self._resend_interval = self.resend_s
+        elif self._signing is not None:
+            # The same state, signed again: the companion refuses a copy as a replay, and
+            # in lockstep it must see the re-send to answer it again.
+            self._state_datagram = resigned(self._state_datagram, self._signing)
         self._last_send = now
         if self.peer is None:
             return []

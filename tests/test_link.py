@@ -167,6 +167,47 @@ def test_signing_signs_what_is_sent_and_marks_what_is_not_signed():
         endpoint.close()
 
 
+def test_signed_layouts_pack_exactly_what_pymavlink_signs_and_share_its_timestamps():
+    key = bytes(range(32))
+    mav = _mav(1, 25)
+    mav.signing.secret_key, mav.signing.sign_outgoing, mav.signing.link_id = key, True, 3
+    mav.signing.timestamp = 123_456_789
+    ours_mav = _mav(1, 25)
+    ours_mav.signing.secret_key, ours_mav.signing.sign_outgoing, ours_mav.signing.link_id = key, True, 3
+    ours_mav.signing.timestamp = 123_456_789
+    controls = MessageLayout(mavlink.MAVLink_hil_actuator_controls_message)
+    c = [0.25] * 6 + [0.0] * 10
+    for seq in range(3):
+        ours = controls.pack(seq, 1, 25, 4000 * seq, 1, *c, 128, signing=ours_mav.signing)
+        mav.seq = seq
+        assert ours == mav.hil_actuator_controls_encode(4000 * seq, c, 128, 1).pack(mav)
+    assert ours_mav.signing.timestamp == mav.signing.timestamp == 123_456_792
+    checker = _mav()
+    checker.signing.secret_key = key
+    assert checker.decode(bytearray(ours))._signed
+    # Unsigned when not asked: exactly the bytes of before.
+    assert controls.pack(0, 1, 25, 0, 1, *c, 128) == _mav(1, 25).hil_actuator_controls_encode(0, c, 128, 1).pack(
+        _mav(1, 25))
+
+
+def test_pack_fast_signs_with_a_key_and_the_receiver_marks_each_packet():
+    key = bytes(range(32))
+    controls = MessageLayout(mavlink.MAVLink_hil_actuator_controls_message)
+    tx = UdpEndpoint(signing_key=key)
+    rx = UdpEndpoint(signing_key=key, decode_ids=())
+    c = [0.5] * 16
+    signed = tx.pack_fast(controls, 4000, 1, *c, 128)
+    assert signed[2] & 0x01
+    plain = controls.pack(0, 1, 1, 4000, 1, *c, 128)
+    [good], [bad] = rx.parse(signed, tx.address), rx.parse(plain, tx.address)
+    assert good.signed and good.msg is None and not bad.signed
+    assert not rx.parse(signed, tx.address)[0].signed  # the same bytes again are a replay
+    keyless = UdpEndpoint(decode_ids=())
+    assert [p.signed for p in keyless.parse(signed, tx.address)] == [False]
+    for endpoint in (tx, rx, keyless):
+        endpoint.close()
+
+
 def test_parse_address():
     assert parse_address("127.0.0.1:4560") == ("127.0.0.1", 4560)
     assert parse_address("4561") == ("127.0.0.1", 4561)

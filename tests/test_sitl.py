@@ -194,9 +194,10 @@ def test_garbage_on_both_ports_leaves_the_flight_unchanged(capfd):
     assert sprayer.sent > 100
     assert run.link["gcs_link_bad_packets"] > 0
     stats = [line for line in capfd.readouterr().err.splitlines() if "stats:" in line][-1]
-    invalid = int(stats.split(" invalid")[0].rsplit(" ", 1)[1])
-    bad = int(stats.split(" bad packets")[0].rsplit(" ", 1)[1])
-    assert invalid > 0 and bad > 0
+    # The sprayer is not the plant's companion: once paired, the plant drops its datagrams
+    # unparsed (sim/plant.py, Pairing; the parsing itself is tested in test_plant_server.py).
+    foreign = int(stats.split(" foreign datagrams")[0].rsplit(" ", 1)[1])
+    assert foreign > 0
 
 
 def test_sitl_command_prints_hexsim_runs_json_with_the_pairs_realtime_factor():
@@ -252,7 +253,8 @@ def test_companion_killed_mid_flight_the_plant_cuts_the_motors():
         # The 0.5 s itself is tested on the plant's own clock (test_plant_server.py).
         line = plant.wait_line(r"no controls for 0\.5 s: motors cut", 10.0)
         assert line.startswith("hexsim plant:")
-        # The plant answers whoever says HEARTBEAT: watch the vehicle come down.
+        # Once the companion has been silent for 3 s, the plant pairs with whoever says
+        # HEARTBEAT: watch the vehicle come down.
         with Probe(("127.0.0.1", plant_port), src_system=1, src_component=1) as watcher:
             landed = watcher.endpoint
 
