@@ -447,15 +447,24 @@ def test_over_the_wire_a_signed_plant_refuses_unsigned_controls_and_takes_signed
         _say_hello(link, plant.address)
         first, signed = _next_odometry(link)
         assert first[0] == 0 and signed
+        # Unanswered, it comes again, signed afresh: a byte copy would be refused as a
+        # replay, and a lockstep companion that lost its answer would never hear it.
+        again, signed = _next_odometry(link)
+        assert again[0] == 0 and signed and plant.counters.resends >= 1
         # Unsigned full thrust from the companion's own socket: refused, time does not move.
         link.send_bytes(_controls_bytes(plain, 0, [1.0] * 6), plant.address)
         wait_until(lambda: plant.counters.unsigned_refused == 2, 10.0, "the unsigned controls refused")
         # Signed zero thrust (armed), through pack_fast as the companion sends its answers.
-        link.send_bytes(link.pack_fast(_CONTROLS, 0, 1, *([0.0] * 16), 128), plant.address)
+        answer = link.pack_fast(_CONTROLS, 0, 1, *([0.0] * 16), 128)
+        link.send_bytes(answer, plant.address)
         second, signed = _next_odometry(link, after_us=0)
         assert second[0] == 4000 and signed
         assert second[3] == 0.0 and second[10] == 0.0  # still on the ground: no full-thrust step
         assert plant.counters.controls_applied == 1 and plant.counters.controls_stale == 0
+        # The same answer again (the companion's reply to a re-sent state): a duplicate.
+        link.send_bytes(answer, plant.address)
+        wait_until(lambda: plant.counters.controls_stale == 1, 10.0, "the duplicate answer counted stale")
+        assert plant.counters.unsigned_refused == 2 and plant.counters.controls_applied == 1
         link.close()
 
 
