@@ -32,8 +32,8 @@ Protocol (DESIGN.md section 4)
 * In: HIL_ACTUATOR_CONTROLS, ``controls[0..5]`` = thrust / thrust_max (0..1 planar,
   -1..1 omni), ``mode`` bit MAV_MODE_FLAG_SAFETY_ARMED (clear: motors off), ``flags`` bit 0
   lockstep, ``time_usec`` = the plant time the command answers. HEARTBEAT.
-* Out, to the companion (see Pairing): ODOMETRY and
-  HIL_STATE_QUATERNION in one datagram per control period, HEARTBEAT at 1 Hz (wall).
+* Out, to the companion (see Pairing): ODOMETRY and HIL_STATE_QUATERNION in one datagram
+  per control period, HEARTBEAT at 1 Hz (wall).
   ODOMETRY: ``frame_id`` = ``child_frame_id`` = MAV_FRAME_LOCAL_NED, so position *and
   velocity* are NED (MAVLink reads the velocity in ``child_frame_id``); quaternion body
   (FRD) to NED, w first; body rates FRD; covariances unknown (NaN first element);

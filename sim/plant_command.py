@@ -97,7 +97,7 @@ def parse_companion(text: str | None) -> Address | None:
         found = socket.getaddrinfo(host, number, socket.AF_INET, socket.SOCK_DGRAM)
     except (OSError, UnicodeError):
         raise UserError(f"--companion {text!r}: {host!r} is not an IPv4 address or a known host name") from None
-    return found[0][4][0], number
+    return str(found[0][4][0]), number
 
 
 def _or_orphaned(should_stop):
