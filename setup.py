@@ -35,6 +35,7 @@ COMPILED_MODULES = [
     "hexlink/control/backstepping.py",
     "hexlink/control/mixer.py",
     "hexlink/control/route.py",
+    "hexlink/control/arrival.py",
     "hexlink/control/trajectory.py",
     "hexlink/control/path.py",
     "hexlink/control/planar.py",

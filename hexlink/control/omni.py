@@ -16,7 +16,9 @@ Sequencing
 ----------
 * Arrival (default): the current item is reached when the position is inside its
   acceptance radius AND the attitude error is below ``attitude_tolerance_rad``; then its
-  hold (``hold_s``) is waited out, as the planar loops do (``trajectory.advance``).
+  hold (``hold_s``) is waited out wherever the vehicle drifts meanwhile, and the last item
+  ends the run once its hold is over and the vehicle is there: the rule the planar loops
+  share (:mod:`hexlink.control.arrival`).
 * Timed (``timed_s``): the paper's schedule, item k (0-based) is commanded at
   ``t0 + k * timed_s`` whatever the vehicle does, and the run is done at
   ``t0 + n * timed_s``; t0 is the time of :meth:`OmniController.initial_memory`.
@@ -32,6 +34,7 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from hexlink.airframe import OmniHexParams
+from hexlink.control.arrival import NOT_HOLDING, hold_step, inside_radius
 from hexlink.control.lyapunov import (
     LyapunovDIMemory,
     LyapunovGains,
@@ -221,17 +224,15 @@ class OmniController:
             yaw = self.route.yaw_goal_rad[i]
             goals.append(euler_to_quat(roll, pitch, yaw0 if yaw is None else yaw))
         index = min(1, self.route.last)
-        return OmniMemory(state.time_s, tuple(goals), index, -1.0, self.route.last == 0,
+        return OmniMemory(state.time_s, tuple(goals), index, NOT_HOLDING, self.route.last == 0,
                           state.time_s, state.position_ned_m, state.quaternion, LyapunovDIMemory())
 
     # --- sequencing --------------------------------------------------------------------
 
     def _arrived(self, memory: OmniMemory, index: int, state: VehicleState) -> bool:
         """Position inside the acceptance radius and attitude error below the tolerance."""
-        b = self.route.vertices[index]
         p = state.position_ned_m
-        dn, de, dd = p[0] - b[0], p[1] - b[1], p[2] - b[2]
-        if dn * dn + de * de + dd * dd > self.route.radius_m[index] ** 2:
+        if not inside_radius(self.route, index, p[0], p[1], p[2]):
             return False
         return _angle(state.quaternion, memory.goal_quaternions[index]) <= self.attitude_tolerance_rad
 
@@ -241,16 +242,15 @@ class OmniController:
         last = self.route.last
         if self.timed_s is not None:
             slot = math.floor((t - memory.start_time_s) / self.timed_s + _TIME_EPS_S)
-            return min(last, max(1, slot + 1)), -1.0, slot >= last
+            return min(last, max(1, slot + 1)), NOT_HOLDING, slot >= last
         index, hold_until, done = memory.vertex, memory.hold_until_s, memory.done
-        # The planar loops' rule (trajectory.advance): arrive, wait out the hold, move on.
-        while not done and self._arrived(memory, index, state):
-            if self.route.hold_s[index] > 0.0:
-                if hold_until < 0.0:
-                    hold_until = t + self.route.hold_s[index]
-                if t < hold_until:
-                    break
-            hold_until = -1.0
+        # The planar loops' rule (hexlink.control.arrival): arrive, wait out the hold, move on;
+        # the last item ends the run only while the vehicle is there.
+        while not done:
+            arrived = self._arrived(memory, index, state)
+            leave, hold_until = hold_step(self.route.hold_s[index], hold_until, t, arrived, arrived or index != last)
+            if not leave:
+                break
             if index == last:
                 done = True
             else:

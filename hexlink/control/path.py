@@ -22,7 +22,8 @@ vehicle track it:
 6. The heading turns over each leg in proportion to progress, rate limited.
 
 Waypoints count as reached when the reference passes them and the vehicle is within
-``max_lag_m`` of it; the last one when the vehicle is inside its acceptance radius.
+``max_lag_m`` of it; the last one when the vehicle is inside its acceptance radius or past
+its plane. Holds follow the rule all guidance loops share (:mod:`hexlink.control.arrival`).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from hexlink.control.arrival import NOT_HOLDING, hold_step, inside_radius, reached
 from hexlink.control.backstepping import LocomotionGains, VelocityCommand, velocity_response_inverse
 from hexlink.control.route import Route
 from hexlink.geometry import Vec3, quat_to_euler, wrap_pi
@@ -177,7 +179,7 @@ def initial_path_memory(route: Route, state: VehicleState) -> PathMemory:
     _, _, yaw = quat_to_euler(state.quaternion)
     zero = (0.0, 0.0, 0.0)
     p0 = state.position_ned_m
-    return PathMemory(min(1, route.last), route.last == 0, -1.0, p0, zero, zero, (p0, zero, zero, zero),
+    return PathMemory(min(1, route.last), route.last == 0, NOT_HOLDING, p0, zero, zero, (p0, zero, zero, zero),
                       zero, yaw, yaw)
 
 
@@ -190,29 +192,19 @@ def _approach(gap: float, accel: float, jerk: float, tau: float) -> float:
     return min(accel, math.sqrt(2.0 * jerk * gap), gap / tau)
 
 
-def _within(route: Route, index: int, pn: float, pe: float, pd: float, radius: float) -> bool:
-    b = route.vertices[index]
-    dn, de, dd = pn - b[0], pe - b[1], pd - b[2]
-    return dn * dn + de * de + dd * dd <= radius * radius
-
-
-def _vehicle_arrived(route: Route, index: int, pn: float, pe: float, pd: float) -> bool:
-    """The last waypoint counts as for ``lelkov``: inside its radius or past its plane."""
-    if _within(route, index, pn, pe, pd, route.radius_m[index]):
-        return True
-    b = route.vertices[index]
-    _, t, length = route.legs[index]
-    return length > 0.0 and (pn - b[0]) * t[0] + (pe - b[1]) * t[1] + (pd - b[2]) * t[2] >= 0.0
-
-
 def _advance(plan: PathPlan, memory: PathMemory, pn: float, pe: float, pd: float, lag: float, now_s: float):
     """Progress: the reference passes vertices; the vehicle must keep up, and holds wait.
 
-    A hold, once started, is waited out whatever the reference does meanwhile (resting on
-    the vertex, it may settle a rounding error short of the leg's end: re-testing its
-    arrival held the vehicle there for ever), and once over it stays over: at the last
-    vertex it ends the mission as soon as the vehicle is there (restarting it there, when a
-    gust had carried the vehicle out of a small radius, held it for ever too).
+    This loop's arrival is its reference passing the vertex (a zero-length leg: the vehicle
+    inside the radius), not looked at again once the hold has started (resting on the
+    vertex, the reference may settle a rounding error short of the leg's end: re-testing
+    it held the vehicle there for ever); holding or not, the vehicle must be within
+    ``max_lag_m`` of the reference. The last vertex without a hold counts as for
+    ``lelkov`` (:func:`~hexlink.control.arrival.reached`), and with one it ends the route
+    once the hold is over and the vehicle is there. The hold itself is the rule all loops
+    share (:func:`~hexlink.control.arrival.hold_step`): once over it stays over (restarting
+    it at the last vertex, when a gust had carried the vehicle out of a small radius, held
+    it for ever too).
 
     Returns (index, done, hold_until_s, leg_yaw_start).
     """
@@ -220,33 +212,30 @@ def _advance(plan: PathPlan, memory: PathMemory, pn: float, pe: float, pd: float
     index, done, hold_until = memory.vertex, memory.done, memory.hold_until_s
     leg_yaw_start = memory.leg_yaw_start
     p_ref = memory.p_ref
+    last = route.last
     while not done:
-        a, t, length = route.legs[index]
         hold = route.hold_s[index]
-        if index == route.last and hold <= 0.0 and _vehicle_arrived(route, index, pn, pe, pd):
+        if index == last and hold <= 0.0 and reached(route, index, pn, pe, pd):
             done = True
             break
-        if hold_until < 0.0:  # not holding yet: the reference must be there
-            if length > 0.0:
-                s_ref = (p_ref[0] - a[0]) * t[0] + (p_ref[1] - a[1]) * t[1] + (p_ref[2] - a[2]) * t[2]
-                if s_ref < plan.arrive_m[index]:
-                    break
-            elif not _within(route, index, pn, pe, pd, route.radius_m[index]):
-                break
         if lag > gains.max_lag_m:  # holding or not, the vehicle must keep up
             break
-        if hold > 0.0:
-            if hold_until < 0.0:
-                hold_until = now_s + hold
-            if now_s < hold_until:
-                break
-        if index == route.last:
-            if not _vehicle_arrived(route, index, pn, pe, pd):
-                break  # hold_until stays: the hold is over, the vehicle not there yet
-            hold_until = -1.0
+        if hold_until >= 0.0:
+            arrived = True  # holding: the reference is not looked at again
+        else:
+            a, t, length = route.legs[index]
+            if length > 0.0:
+                s_ref = (p_ref[0] - a[0]) * t[0] + (p_ref[1] - a[1]) * t[1] + (p_ref[2] - a[2]) * t[2]
+                arrived = s_ref >= plan.arrive_m[index]
+            else:
+                arrived = inside_radius(route, index, pn, pe, pd)
+        leave, hold_until = hold_step(hold, hold_until, now_s, arrived,
+                                      index != last or reached(route, index, pn, pe, pd))
+        if not leave:
+            break
+        if index == last:
             done = True
         else:
-            hold_until = -1.0
             index += 1
             leg_yaw_start = memory.yaw_ref
     return index, done, hold_until, leg_yaw_start

@@ -7,8 +7,10 @@ limits (eqs. 6-7), the errata of DESIGN.md section 6 applied:
   we use the usual PD sign, derivative on the measurement: ``k_p e - k_d v``.
 * 13 - eq. 7 is dimensionless as printed; read as ``|v_i| <= v_max |L_i| / L``.
 * 14 - a waypoint is reached inside its acceptance radius or on crossing the plane through
-  it normal to the leg; each eq. 7 limit has a floor so that a leg along one axis still
-  corrects the error across it.
+  it normal to the leg (:func:`hexlink.control.arrival.reached`); each eq. 7 limit has a
+  floor so that a leg along one axis still corrects the error across it.
+
+Holds are waited out by the rule all guidance loops share (:mod:`hexlink.control.arrival`).
 """
 
 from __future__ import annotations
@@ -17,9 +19,10 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from hexlink.control.arrival import NOT_HOLDING, hold_step, reached
 from hexlink.control.backstepping import VelocityCommand
 from hexlink.control.route import Route
-from hexlink.geometry import quat_to_euler, wrap_pi
+from hexlink.geometry import Vec3, quat_to_euler, wrap_pi
 from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 
@@ -50,36 +53,27 @@ class GuidanceMemory(NamedTuple):
 
     vertex: int  # route vertex being flown to
     yaw_ref: float
-    hold_until_s: float  # < 0: not holding
+    hold_until_s: float  # < 0: not holding (hexlink.control.arrival)
     done: bool
 
 
 def initial_guidance_memory(route: Route, state: VehicleState) -> GuidanceMemory:
     _, _, yaw = quat_to_euler(state.quaternion)
-    return GuidanceMemory(min(1, route.last), yaw, -1.0, route.last == 0)
+    return GuidanceMemory(min(1, route.last), yaw, NOT_HOLDING, route.last == 0)
 
 
-def _arrived(route: Route, index: int, position) -> bool:
-    """Erratum 14: inside the acceptance radius, or past the plane through the vertex."""
-    b = route.vertices[index]
-    rn, re, rd = position[0] - b[0], position[1] - b[1], position[2] - b[2]
-    if rn * rn + re * re + rd * rd <= route.radius_m[index] ** 2:
-        return True
-    _, t, length = route.legs[index]
-    return length > 0.0 and rn * t[0] + re * t[1] + rd * t[2] >= 0.0
-
-
-def advance(route: Route, memory: GuidanceMemory, position, time_s: float, arrived) -> GuidanceMemory:
-    """Move to the next vertex when the current one is reached and its hold has elapsed."""
+def advance(route: Route, memory: GuidanceMemory, position: Vec3, time_s: float) -> GuidanceMemory:
+    """Move on from every vertex reached (erratum 14: :func:`~hexlink.control.arrival.reached`)
+    whose hold is over, by the shared rule of :func:`~hexlink.control.arrival.hold_step`."""
     index, yaw_ref, hold_until, done = memory
-    while not done and arrived(route, index, position):
-        if route.hold_s[index] > 0.0:
-            if hold_until < 0.0:
-                hold_until = time_s + route.hold_s[index]
-            if time_s < hold_until:
-                break
-        hold_until = -1.0
-        if index == route.last:
+    pn, pe, pd = position
+    last = route.last
+    while not done:
+        arrived = reached(route, index, pn, pe, pd)
+        leave, hold_until = hold_step(route.hold_s[index], hold_until, time_s, arrived, arrived or index != last)
+        if not leave:
+            break
+        if index == last:
             done = True
         else:
             index += 1
@@ -91,8 +85,11 @@ def lelkov_guidance_step(
 ) -> tuple[VelocityCommand, GuidanceMemory]:
     """Eqs. 6-7: desired velocities and heading rate towards the current waypoint."""
     position = state.position_ned_m
-    if memory.done or _arrived(route, memory.vertex, position):
-        memory = advance(route, memory, position, state.time_s, _arrived)
+    # Progress can change only holding or on arrival (a hold is waited out wherever the
+    # vehicle is: hexlink.control.arrival).
+    if not memory.done and (memory.hold_until_s >= 0.0
+                            or reached(route, memory.vertex, position[0], position[1], position[2])):
+        memory = advance(route, memory, position, state.time_s)
     index = memory.vertex
     goal = route.vertices[index]
     vn, ve, vd = state.velocity_ned_mps
