@@ -32,8 +32,9 @@ does change flights made for it: ``lelkov`` holding 3 s inside a 5 cm radius in 
 moves on at the end of the hold instead of 0.1 s later, when the gust brings it back.
 
 ``hold_until_s`` is the loops' memory of the hold: :data:`NOT_HOLDING` (any negative value)
-when no hold has started, else the hold's end, s. Plain floats and booleans, compiled with
-mypyc: the loops call this at 250 Hz.
+when no hold has started, else the hold's end, s (plant time, which starts at 0, so a
+started hold's end is never negative). Plain floats and booleans, compiled with mypyc: the
+loops call this at 250 Hz, and (bool, float) returns as a C struct, allocating nothing.
 """
 
 from __future__ import annotations
