@@ -39,6 +39,7 @@ from sim.noise import CommandNoise
 
 __all__ = [
     "NEGATIVE_THRUST_TOLERANCE_N",
+    "PlantStart",
     "RunConfig",
     "RunResult",
     "RunStatus",
@@ -48,6 +49,22 @@ __all__ = [
     "negative_thrust_fraction",
     "trace_segments",
 ]
+
+
+@dataclass(frozen=True)
+class PlantStart:
+    """Where a run starts: ``step`` physics steps after t = 0 (so sim time is ``step / physics
+    rate`` exactly, as the plant counts it) with the plant in ``state``. The default start
+    is step 0, landed at home; a run's ``end_step`` and ``end_plant_state`` give the start
+    of a run that goes on from where it ended (a mode switch: the vehicle's new plan is a
+    new route and a new controller from the state it is in, as the companion rebuilds)."""
+
+    step: int
+    state: tuple[float, ...]
+
+    @classmethod
+    def after(cls, result: RunResult) -> PlantStart:
+        return cls(result.end_step, result.end_plant_state)
 
 
 def _route_length(route: Route) -> float:
@@ -73,14 +90,15 @@ def _fly(
     judge: FlightJudge,
     config: RunConfig,
     noise: CommandNoise | None,
+    start_step: int = 0,
 ) -> RunResult:
     """The closed loop both airframes share: judge, control, judge, integrate, repeat."""
     dt = 1.0 / config.physics_rate_hz
     ratio = config.physics_rate_hz // config.control_rate_hz
-    t = 0.0
+    steps = start_step
+    t = steps * dt
     memory = controller.initial_memory(hooks.state(t, x))
     wall0 = time.perf_counter()
-    steps = 0
     while True:
         state = hooks.state(t, x)
         if judge.on_state(state):
@@ -92,7 +110,8 @@ def _fly(
         x = hooks.step(t, x, thrusts, ratio)
         steps += ratio
         t = steps * dt
-    return judge.result(time.perf_counter() - wall0)
+    result = judge.result(time.perf_counter() - wall0)
+    return replace(result, end_step=steps, end_plant_state=tuple(x))
 
 
 def _scaled_plant(model, config: RunConfig):
@@ -116,14 +135,19 @@ def fly_planar(
     config: RunConfig = RunConfig(),
     progress: Callable[[float, int, int], None] | None = None,
     controller_factory: Callable[[Route], PlanarController] | None = None,
+    start: PlantStart | None = None,
 ) -> RunResult:
-    """Fly ``waypoints`` with the planar plant and a planar controller, from landed at home.
+    """Fly ``waypoints`` with the planar plant and a planar controller, from landed at home
+    (or from ``start``: the route then begins where the vehicle is).
 
     ``progress(sim_time_s, reached, total)`` is called about once per simulated second.
     """
     model = model or PlanarHexParams()
     plant = planar_hex.PlanarPlantConfig(_scaled_plant(model, config), config.wind, config.velocity_product_terms)
-    route = build_route((0.0, 0.0, 0.0), waypoints)
+    x0 = planar_hex.initial_state() if start is None else list(start.state)
+    step0 = 0 if start is None else start.step
+    origin = planar_hex.to_vehicle_state(0.0, x0).position_ned_m
+    route = build_route(origin, waypoints)
     controller = (
         controller_factory(route)
         if controller_factory
@@ -135,8 +159,9 @@ def fly_planar(
         step=lambda t, x, u, n: planar_hex.step_held(t, x, u, plant, dt, n),
         state=planar_hex.to_vehicle_state,
     )
-    judge = FlightJudge(route, len(waypoints), config, progress=progress)
-    return _fly(controller, hooks, planar_hex.initial_state(), judge, config, noise)
+    judge = FlightJudge(route, len(waypoints), config, progress=progress,
+                        start_time_s=step0 / config.physics_rate_hz)
+    return _fly(controller, hooks, x0, judge, config, noise, step0)
 
 
 # --- omni hex (seed 001) -----------------------------------------------------------------

@@ -121,6 +121,10 @@ class RunResult:
     airframe: str = "planar-hex"
     segments: tuple[SegmentMetrics, ...] | None = None
     negative_thrust_fraction: float | None = None
+    # Where the plant was when the run ended (physics steps since t = 0, plant state), so a
+    # run can go on from there (sim.closed_loop.PlantStart); not part of the JSON.
+    end_step: int = 0
+    end_plant_state: tuple[float, ...] = ()
 
     @property
     def realtime_factor(self) -> float:
