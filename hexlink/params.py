@@ -16,7 +16,8 @@ builders convert to the radians the controllers use.
 
 :class:`Params` is sans-IO like the mission transfer: ``handle(msg)`` answers
 PARAM_REQUEST_LIST, PARAM_REQUEST_READ (by name or index) and PARAM_SET with PARAM_VALUE,
-and what the vehicle must hear of is appended to :attr:`Params.events`.
+and what the vehicle must hear of is appended to :attr:`Params.events` as a typed event
+(:class:`ParamChanged`, :class:`ParamRefused`).
 
 A PARAM_SET whose value is NaN, infinite, out of range or fractional for a whole-number
 parameter changes nothing; the PARAM_VALUE that answers it carries the value in force,
@@ -48,7 +49,9 @@ __all__ = [
     "AIRFRAME_GAIN_GROUPS",
     "LINK_LOSS_ACTIONS",
     "PARAM_SPECS",
+    "ParamChanged",
     "ParamEvent",
+    "ParamRefused",
     "ParamSpec",
     "Params",
     "float32",
@@ -60,8 +63,27 @@ LINK_LOSS_ACTIONS = ("continue", "hold", "return", "land")
 _PARAM_ID_LEN = 16
 _REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
 
-ParamEvent = tuple[Any, ...]
-"""``("changed", name, value)`` or ``("refused", name, sentence)``."""
+
+
+@dataclass(frozen=True)
+class ParamChanged:
+    """Parameter ``name`` took ``value`` (in its unit): a change, not a repeat of the value."""
+
+    name: str
+    value: float
+
+
+@dataclass(frozen=True)
+class ParamRefused:
+    """A set or read of ``name`` was refused; ``reason`` says why in one sentence. ``name``
+    is ``"#N"`` for a read of index N that does not exist."""
+
+    name: str
+    reason: str
+
+
+ParamEvent = ParamChanged | ParamRefused
+"""What :attr:`Params.events` holds."""
 
 
 @dataclass(frozen=True)
@@ -303,8 +325,8 @@ class Params:
     version : int
         Incremented by every accepted change (starts at 0).
     events : list of ParamEvent
-        ``("changed", name, value)`` and ``("refused", name, sentence)``, oldest first;
-        drain with :meth:`pop_events`.
+        :class:`ParamChanged` and :class:`ParamRefused`, oldest first; drain with
+        :meth:`pop_events`.
     """
 
     def __init__(
@@ -360,7 +382,7 @@ class Params:
         spec = self._served.get(name)
         if spec is None:
             reason = f"there is no parameter {name!r}"
-            self.events.append(("refused", name, reason))
+            self.events.append(ParamRefused(name, reason))
             return reason
         try:
             value = float(value)
@@ -368,12 +390,12 @@ class Params:
             value = math.nan
         reason = spec.problem(value)
         if reason is not None:
-            self.events.append(("refused", name, reason))
+            self.events.append(ParamRefused(name, reason))
             return reason
         if value != self._values[name]:
             self._values[name] = value
             self.version += 1
-            self.events.append(("changed", name, value))
+            self.events.append(ParamChanged(name, value))
         return None
 
     def pop_events(self) -> list[ParamEvent]:
@@ -499,19 +521,19 @@ class Params:
         index = msg.param_index
         if index >= 0:
             if index >= len(self._specs):
-                self.events.append(("refused", f"#{index}", f"there is no parameter {index}"))
+                self.events.append(ParamRefused(f"#{index}", f"there is no parameter {index}"))
                 return []
             return [self.value_message(self._specs[index].name)]
         name = _param_name(msg.param_id)
         if name not in self._served:
-            self.events.append(("refused", name, f"there is no parameter {name!r}"))
+            self.events.append(ParamRefused(name, f"there is no parameter {name!r}"))
             return []
         return [self.value_message(name)]
 
     def _on_set(self, msg: Any) -> list:
         name = _param_name(msg.param_id)
         if name not in self._served:
-            self.events.append(("refused", name, f"there is no parameter {name!r}"))
+            self.events.append(ParamRefused(name, f"there is no parameter {name!r}"))
             return []
         # The value arrives as float32 and is stored as such, so reading it back returns
         # exactly what was sent.

@@ -13,7 +13,13 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink.mission.items import MissionItem
-from hexlink.mission.transfer import MissionTransfer
+from hexlink.mission.transfer import (
+    CurrentRequested,
+    MissionCleared,
+    MissionCommitted,
+    MissionTransfer,
+    UploadFailed,
+)
 
 NAN = math.nan
 ZURICH_LAT_E7, ZURICH_LON_E7 = 473977419, 85455938
@@ -139,7 +145,7 @@ def three_waypoints(gcs: Gcs, frame: int = 6) -> list:
 def committed(vehicle: MissionTransfer, gcs: Gcs, items: list) -> tuple[MissionItem, ...]:
     """Upload ``items``, check the ACCEPTED, drop the events and return the mission."""
     assert_ack(gcs.upload(vehicle, items), 0, gcs.ids)
-    assert vehicle.pop_events() == [("committed", len(items))]
+    assert vehicle.pop_events() == [MissionCommitted(len(items))]
     return vehicle.mission
 
 
@@ -252,7 +258,7 @@ def test_count_zero_upload_clears(vehicle, gcs):
     committed(vehicle, gcs, three_waypoints(gcs))
     assert_ack(gcs.send(vehicle, gcs.count(0)), 0, gcs.ids)
     assert vehicle.mission == () and not vehicle.upload_in_progress
-    assert vehicle.pop_events() == [("cleared",)]
+    assert vehicle.pop_events() == [MissionCleared()]
 
 
 def test_clear_all(vehicle, gcs):
@@ -260,7 +266,7 @@ def test_clear_all(vehicle, gcs):
     gcs.send(vehicle, gcs.set_current(2))
     assert_ack(gcs.send(vehicle, gcs.clear_all()), 0, gcs.ids)
     assert vehicle.mission == () and vehicle.current_seq == 0
-    assert vehicle.pop_events() == [("current", 2), ("cleared",)]
+    assert vehicle.pop_events() == [CurrentRequested(2), MissionCleared()]
     (count,) = gcs.send(vehicle, gcs.request_list())
     assert count.count == 0
 
@@ -270,7 +276,7 @@ def test_set_current(vehicle, gcs):
     (current,) = gcs.send(vehicle, gcs.set_current(2))
     assert current.get_type() == "MISSION_CURRENT"
     assert (current.seq, current.total) == (2, 3)
-    assert vehicle.current_seq == 2 and vehicle.pop_events() == [("current", 2)]
+    assert vehicle.current_seq == 2 and vehicle.pop_events() == [CurrentRequested(2)]
     assert [m.current for m in gcs.download(vehicle)] == [0, 0, 1]
 
     (current,) = gcs.send(vehicle, gcs.set_current(3))  # out of range: no change
@@ -278,6 +284,20 @@ def test_set_current(vehicle, gcs):
 
     committed(vehicle, gcs, three_waypoints(gcs))  # a new mission starts at its first item
     assert vehicle.current_seq == 0
+
+
+def test_the_vehicles_own_move_raises_no_event_and_answers_nothing(vehicle, gcs):
+    vehicle.set_current(0)  # the current item of an empty mission: nothing to do
+    with pytest.raises(ValueError, match="no item 1 in a mission of 0"):
+        vehicle.set_current(1)
+    committed(vehicle, gcs, three_waypoints(gcs))
+    vehicle.set_current(2)
+    assert vehicle.current_seq == 2 and vehicle.events == []
+    assert [m.current for m in gcs.download(vehicle)] == [0, 0, 1]
+    for seq in (3, -1):
+        with pytest.raises(ValueError, match=f"no item {seq} in a mission of 3"):
+            vehicle.set_current(seq)
+    assert vehicle.current_seq == 2
 
 
 def test_mission_current_reports_state(vehicle, gcs):
@@ -305,7 +325,8 @@ def test_abandoned_upload_is_retried_then_cancelled(vehicle, gcs):
                gcs.ids)
     assert not vehicle.upload_in_progress and vehicle.mission is old
     (event,) = vehicle.pop_events()
-    assert event[:2] == ("upload_failed", mavlink2.MAV_MISSION_OPERATION_CANCELLED)
+    assert isinstance(event, UploadFailed)
+    assert event.result == mavlink2.MAV_MISSION_OPERATION_CANCELLED
     assert vehicle.tick(30.0) == []
     assert gcs.send(vehicle, gcs.item_int(0), now_s=30.0) == []  # idle: a stray item is ignored
     committed(vehicle, gcs, three_waypoints(gcs, frame=3))  # and a fresh upload works
@@ -363,7 +384,7 @@ def test_new_count_restarts_the_upload(vehicle, gcs):
     assert_request(gcs.send(vehicle, gcs.item_int(0, z=5.0)), 1, gcs.ids)
     assert_ack(gcs.send(vehicle, gcs.item_int(1, z=6.0)), 0, gcs.ids)
     assert [i.z for i in vehicle.mission] == [5.0, 6.0]
-    assert vehicle.pop_events() == [("committed", 2)]  # a restart by the same peer is no failure
+    assert vehicle.pop_events() == [MissionCommitted(2)]  # a restart by the same peer is no failure
 
 
 def test_new_count_from_another_peer_cancels_the_first(vehicle, gcs):
@@ -377,7 +398,7 @@ def test_new_count_from_another_peer_cancels_the_first(vehicle, gcs):
     assert gcs.send(vehicle, gcs.item_int(1, z=2.0)) == []  # the old upload is over
     assert_ack(other.send(vehicle, other.item_int(0, z=7.0)), 0, other.ids)
     assert [i.z for i in vehicle.mission] == [7.0]
-    assert [e[0] for e in vehicle.pop_events()] == ["upload_failed", "committed"]
+    assert [type(e) for e in vehicle.pop_events()] == [UploadFailed, MissionCommitted]
 
 
 def test_ground_station_cancels_with_an_ack(vehicle, gcs):
@@ -385,7 +406,8 @@ def test_ground_station_cancels_with_an_ack(vehicle, gcs):
     assert gcs.send(vehicle, gcs.ack(mavlink2.MAV_MISSION_OPERATION_CANCELLED)) == []
     assert not vehicle.upload_in_progress and vehicle.tick(5.0) == []
     (event,) = vehicle.pop_events()
-    assert event[:2] == ("upload_failed", mavlink2.MAV_MISSION_OPERATION_CANCELLED)
+    assert isinstance(event, UploadFailed)
+    assert event.result == mavlink2.MAV_MISSION_OPERATION_CANCELLED
 
 
 def test_clear_all_from_another_peer_ends_an_upload(vehicle, gcs):
@@ -429,7 +451,8 @@ def test_bad_item_refuses_the_upload_and_keeps_the_old_mission(vehicle, gcs, cas
     assert_ack(gcs.send(vehicle, gcs.item_int(1, **fields)), result, gcs.ids)
     assert vehicle.mission is old and not vehicle.upload_in_progress
     (event,) = vehicle.pop_events()
-    assert event[:2] == ("upload_failed", result) and "item 1" in event[2]
+    assert isinstance(event, UploadFailed)
+    assert event.result == result and "item 1" in event.reason
     assert gcs.send(vehicle, gcs.item_int(2)) == []  # the transfer is over
     assert same_items(old, vehicle.mission) and len(gcs.download(vehicle)) == 3
 
@@ -454,7 +477,7 @@ def test_capacity(gcs):
     assert_ack(gcs.send(vehicle, gcs.count(1001)), mavlink2.MAV_MISSION_NO_SPACE, gcs.ids)
     assert vehicle.mission is old and not vehicle.upload_in_progress
     (event,) = vehicle.pop_events()
-    assert event[:2] == ("upload_failed", mavlink2.MAV_MISSION_NO_SPACE)
+    assert isinstance(event, UploadFailed) and event.result == mavlink2.MAV_MISSION_NO_SPACE
 
 
 # -- mission types, addressing ------------------------------------------------------------

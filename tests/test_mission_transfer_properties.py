@@ -17,7 +17,14 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink2
 
-from hexlink.mission.transfer import MissionTransfer, item_from_message
+from hexlink.mission.transfer import (
+    CurrentRequested,
+    MissionCleared,
+    MissionCommitted,
+    MissionTransfer,
+    UploadFailed,
+    item_from_message,
+)
 
 PEERS = [(255, 190), (245, 190), (255, 230)]
 TARGETS = [(1, 1), (1, 1), (1, 1), (0, 0), (2, 1), (1, 5)]
@@ -225,16 +232,17 @@ def test_random_traffic_commits_only_complete_uploads(script):
         last_request = requests[-1] if requests else last_request
 
         events = vehicle.pop_events()
-        names = [e[0] for e in events]
-        assert set(names) <= {"committed", "cleared", "current", "upload_failed"}
-        if "upload_failed" in names and msg is not None \
+        kinds = [type(e) for e in events]
+        assert set(kinds) <= {MissionCommitted, MissionCleared, CurrentRequested, UploadFailed}
+        if UploadFailed in kinds and msg is not None \
                 and msg.get_type() not in ("MISSION_COUNT", "MISSION_CLEAR_ALL"):
             oracle.end()  # on a COUNT or a clear the failure is the upload they cut off
-        if "committed" in names:
-            assert names.count("committed") == 1 and ("committed", len(vehicle.mission)) in events
+        if MissionCommitted in kinds:
+            assert kinds.count(MissionCommitted) == 1
+            assert MissionCommitted(len(vehicle.mission)) in events
             oracle.check_commit(peer, msg, vehicle.mission)
             oracle.end()
-        elif "cleared" in names:
+        elif MissionCleared in kinds:
             assert vehicle.mission == ()
             assert msg.get_type() in ("MISSION_COUNT", "MISSION_CLEAR_ALL")
             oracle.end()

@@ -14,7 +14,7 @@ from hexlink.control.backstepping import LocomotionGains
 from hexlink.control.lyapunov import LyapunovGains
 from hexlink.control.path import PathGains
 from hexlink.control.trajectory import LelkovGains
-from hexlink.params import PARAM_SPECS, Params, float32
+from hexlink.params import PARAM_SPECS, ParamChanged, ParamRefused, Params, float32
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
 GAINS = {"locomotion": LocomotionGains, "lelkov": LelkovGains, "path": PathGains, "lyapunov": LyapunovGains}
@@ -76,7 +76,7 @@ def test_setting_a_gain_bumps_the_version_and_reaches_the_builder():
     assert params.set("PATH_YAWR_MAX", 90.0) is None
     assert params.path_gains().max_yaw_rate_radps == pytest.approx(math.pi / 2)
     assert params.set("LEL_KPX", 1.0) is None and params.lelkov_gains().kpx == 1.0
-    assert params.pop_events()[0] == ("changed", "LOC_K2", 3.0)
+    assert params.pop_events()[0] == ParamChanged("LOC_K2", 3.0)
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf, -1.0, 1e6])
@@ -85,7 +85,7 @@ def test_bad_values_are_refused_and_change_nothing(value):
     reason = params.set("LOC_K2", value)
     assert reason is not None and "LOC_K2" in reason
     assert params.get("LOC_K2") == 2.4 and params.version == 0
-    assert params.pop_events()[0][0] == "refused"
+    assert params.pop_events() == [ParamRefused("LOC_K2", reason)]
 
 
 def test_whole_number_parameters_refuse_fractions():
@@ -198,6 +198,6 @@ def test_a_vehicle_serves_its_own_airframes_gains_and_the_mission_settings():
         values = send(params, mavlink2.MAVLink_param_request_list_message(1, 1))
         assert {v.param_count for v in values} == {len(params.names)} and len(values) == len(params.names)
         assert send(params, param_set(other, 1.0)) == []  # unknown here: no answer, as the protocol says
-        assert params.pop_events()[-1] == ("refused", other, f"there is no parameter {other!r}")
+        assert params.pop_events()[-1] == ParamRefused(other, f"there is no parameter {other!r}")
     with pytest.raises(ValueError, match="unknown airframe kind"):
         Params(airframe_kind="quadcopter")

@@ -3,8 +3,11 @@
 :class:`MissionTransfer` takes received pymavlink messages and the time, and returns the
 replies to send; it never touches a socket or a clock. ``handle(msg, now_s)`` answers one
 message, ``tick(now_s)`` repeats unanswered item requests and ends abandoned uploads. What
-the vehicle layer must act on (a new mission, a clear, a new current item, a failed upload)
-is appended to :attr:`MissionTransfer.events` and drained with ``pop_events()``.
+the vehicle layer must act on is appended to :attr:`MissionTransfer.events` as a small typed
+event (:class:`MissionCommitted`, :class:`MissionCleared`, :class:`CurrentRequested`,
+:class:`UploadFailed`; h11's habit) and drained with ``pop_events()``. The vehicle's own
+progress through the mission moves the current item with :meth:`MissionTransfer.set_current`,
+which raises no event.
 
 What ground stations need from this (MAVLINK.md, "Mission protocol, vehicle side"):
 
@@ -36,8 +39,12 @@ __all__ = [
     "MISSION_TYPE_FENCE",
     "MISSION_TYPE_MISSION",
     "MISSION_TYPE_RALLY",
+    "CurrentRequested",
     "Event",
+    "MissionCleared",
+    "MissionCommitted",
     "MissionTransfer",
+    "UploadFailed",
     "item_from_message",
     "item_to_message",
 ]
@@ -50,9 +57,40 @@ MISSION_TYPE_ALL = 255  # only meaningful in MISSION_CLEAR_ALL
 # Lists the vehicle has but keeps empty: asked for on connect by MAVProxy.
 _EMPTY_TYPES = frozenset({MISSION_TYPE_FENCE, MISSION_TYPE_RALLY})
 
-Event = tuple[Any, ...]
-"""``("committed", n)``, ``("cleared",)``, ``("current", seq)`` or
-``("upload_failed", result, message)`` with a MAV_MISSION_RESULT and one sentence."""
+
+
+@dataclass(frozen=True)
+class MissionCommitted:
+    """A new mission of ``count`` items replaced the committed one (an upload's final ACK,
+    or :meth:`MissionTransfer.replace_mission`); its current item is 0."""
+
+    count: int
+
+
+@dataclass(frozen=True)
+class MissionCleared:
+    """The committed mission is now empty (MISSION_CLEAR_ALL, a MISSION_COUNT of 0, or an
+    empty :meth:`MissionTransfer.replace_mission`)."""
+
+
+@dataclass(frozen=True)
+class CurrentRequested:
+    """A ground station made item ``seq`` current (MISSION_SET_CURRENT within the mission)."""
+
+    seq: int
+
+
+@dataclass(frozen=True)
+class UploadFailed:
+    """An upload ended without a new mission: ``result`` is the MAV_MISSION_RESULT its
+    uploader was told (or would have been), ``reason`` one sentence saying why."""
+
+    result: int
+    reason: str
+
+
+Event = MissionCommitted | MissionCleared | CurrentRequested | UploadFailed
+"""What :attr:`MissionTransfer.events` holds."""
 
 _INT32_MIN = -(2**31)
 _INT32_MAX = 2**31 - 1
@@ -261,6 +299,20 @@ class MissionTransfer:
         """True between an accepted MISSION_COUNT and the upload's final ACK."""
         return self._upload is not None
 
+    def set_current(self, seq: int) -> None:
+        """Make item ``seq`` current: the vehicle's own progress through the mission.
+
+        Unlike a ground station's MISSION_SET_CURRENT this raises no event (the vehicle
+        moved on itself, there is nothing to act on) and answers nothing (the vehicle says
+        MISSION_CURRENT on every change). Raises ``ValueError`` for an item the mission
+        does not have, other than the current one (0 of an empty mission).
+        """
+        if seq == self._current_seq:
+            return
+        if not 0 <= seq < len(self._mission):
+            raise ValueError(f"there is no item {seq} in a mission of {len(self._mission)}")
+        self._current_seq = seq
+
     def pop_events(self) -> list[Event]:
         """Return the events so far, oldest first, and forget them."""
         events, self.events = self.events, []
@@ -307,7 +359,7 @@ class MissionTransfer:
             return replies
         self._mission = items
         self._current_seq = 0
-        self.events.append(("committed", len(items)))
+        self.events.append(MissionCommitted(len(items)))
         return replies
 
     def tick(self, now_s: float) -> list[mavlink2.MAVLink_message]:
@@ -348,8 +400,8 @@ class MissionTransfer:
             self._clear()
             replies.append(_ack(peer, mavlink2.MAV_MISSION_ACCEPTED, mission_type))
         elif count > self.capacity:
-            self.events.append((
-                "upload_failed", mavlink2.MAV_MISSION_NO_SPACE,
+            self.events.append(UploadFailed(
+                mavlink2.MAV_MISSION_NO_SPACE,
                 f"mission of {count} items refused: hexlink holds at most {self.capacity}",
             ))
             replies.append(_ack(peer, mavlink2.MAV_MISSION_NO_SPACE, mission_type))
@@ -388,8 +440,8 @@ class MissionTransfer:
                 and _mission_type(msg) == upload.mission_type
                 and msg.type != mavlink2.MAV_MISSION_ACCEPTED):
             self._upload = None
-            self.events.append((
-                "upload_failed", mavlink2.MAV_MISSION_OPERATION_CANCELLED,
+            self.events.append(UploadFailed(
+                mavlink2.MAV_MISSION_OPERATION_CANCELLED,
                 f"mission upload cancelled by {peer} (MISSION_ACK {msg.type})",
             ))
         return []
@@ -403,8 +455,8 @@ class MissionTransfer:
         upload, self._upload = self._upload, None
         if upload is None or upload.peer == peer:
             return []
-        self.events.append((
-            "upload_failed", mavlink2.MAV_MISSION_OPERATION_CANCELLED,
+        self.events.append(UploadFailed(
+            mavlink2.MAV_MISSION_OPERATION_CANCELLED,
             f"mission upload from {upload.peer} cancelled by {cause} from {peer}",
         ))
         return [_ack(upload.peer, mavlink2.MAV_MISSION_OPERATION_CANCELLED, upload.mission_type)]
@@ -413,7 +465,7 @@ class MissionTransfer:
         """End the upload under way with an error ACK; the committed mission stays."""
         upload, self._upload = self._upload, None
         assert upload is not None
-        self.events.append(("upload_failed", result, message))
+        self.events.append(UploadFailed(result, message))
         return [_ack(upload.peer, result, upload.mission_type)]
 
     def _commit(self) -> list:
@@ -422,7 +474,7 @@ class MissionTransfer:
         assert upload is not None
         self._mission = tuple(upload.items)
         self._current_seq = 0
-        self.events.append(("committed", len(self._mission)))
+        self.events.append(MissionCommitted(len(self._mission)))
         return [_ack(upload.peer, mavlink2.MAV_MISSION_ACCEPTED, upload.mission_type)]
 
     def _request(self, upload: _Upload) -> mavlink2.MAVLink_message:
@@ -479,14 +531,14 @@ class MissionTransfer:
     def _clear(self) -> None:
         self._mission = ()
         self._current_seq = 0
-        self.events.append(("cleared",))
+        self.events.append(MissionCleared())
 
     def _on_set_current(self, msg: Any, peer: _Peer, now_s: float) -> list:
         # Out of range changes nothing, but is still answered with the seq in force, so the
         # ground station sees at once that its request did not take.
         if 0 <= msg.seq < len(self._mission):
             self._current_seq = msg.seq
-            self.events.append(("current", msg.seq))
+            self.events.append(CurrentRequested(msg.seq))
         return [self.mission_current_message()]
 
 

@@ -95,7 +95,13 @@ from hexlink import telemetry
 from hexlink.airframe import AIRFRAME_NAMES
 from hexlink.flight_plan import IDLE_PLAN, FlightPlan, FlightProgress, PlanKind, Waypoint
 from hexlink.mission.items import MAV_CMD_NAV_TAKEOFF, Mission, MissionError
-from hexlink.mission.transfer import MissionTransfer
+from hexlink.mission.transfer import (
+    CurrentRequested,
+    MissionCleared,
+    MissionCommitted,
+    MissionTransfer,
+    UploadFailed,
+)
 from hexlink.navigation import (
     NavSettings,
     ends_on_ground,
@@ -106,7 +112,7 @@ from hexlink.navigation import (
     return_plan,
     takeoff_plan,
 )
-from hexlink.params import Params
+from hexlink.params import ParamRefused, Params
 from hexlink.signing import is_harmless, is_trusted
 from hexlink.state import VehicleState
 
@@ -728,14 +734,7 @@ class Vehicle:
             self._load_waypoints()
 
     def _set_current(self, seq: int) -> None:
-        """Move the transfer's current item (its only public way is MISSION_SET_CURRENT)."""
-        if seq == self._transfer.current_seq:
-            return
-        before = len(self._transfer.events)
-        self._transfer.handle(
-            mavlink2.MAVLink_mission_set_current_message(self.system_id, self.component_id, seq),
-            self._now)
-        del self._transfer.events[before:]  # our own move, not a request to act on
+        self._transfer.set_current(seq)
 
     def _pass_do_items(self) -> bool:
         """Report DO_ items at the current seq as reached and move on; True if the mission
@@ -809,15 +808,15 @@ class Vehicle:
 
     def _on_transfer_events(self, now_s: float) -> None:
         for event in self._transfer.pop_events():
-            kind = event[0]
-            if kind == "committed":
-                self._on_commit(event[1], now_s)
-            elif kind == "cleared":
-                self._on_clear(now_s)
-            elif kind == "current":
-                self._jump_to(event[1], now_s)
-            elif kind == "upload_failed":
-                self._say(f"Mission upload failed: {event[2]}", _WARNING)
+            match event:
+                case MissionCommitted(count=count):
+                    self._on_commit(count, now_s)
+                case MissionCleared():
+                    self._on_clear(now_s)
+                case CurrentRequested(seq=seq):
+                    self._jump_to(seq, now_s)
+                case UploadFailed(reason=reason):
+                    self._say(f"Mission upload failed: {reason}", _WARNING)
 
     def _flying_mission(self) -> bool:
         return self._armed and self._mode == Mode.MISSION and self._mission_state == _ACTIVE
@@ -1122,8 +1121,8 @@ class Vehicle:
 
     def _on_param_events(self) -> None:
         for event in self.params.pop_events():
-            if event[0] == "refused":
-                self._say(f"Parameter refused: {event[2]}", _WARNING)
+            if isinstance(event, ParamRefused):
+                self._say(f"Parameter refused: {event.reason}", _WARNING)
 
     def _refuse_unsigned(self, msg: Any, now_s: float) -> None:
         self.refused_unsigned += 1
