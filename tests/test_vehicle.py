@@ -433,6 +433,19 @@ def test_mission_set_current_message_replans_the_mission_being_flown():
     assert [w.seq for w in rig.v.plan.waypoints] == [2, 3]
 
 
+def test_mission_set_current_answers_with_the_mission_state_in_force():
+    rig = Rig()
+    rig.observe()
+    rig.v.load_mission(Mission(tuple(SQUARE), rig.v.home))
+    assert rig.v.arm(rig.t) is None and rig.v.start_mission(rig.t) is None  # no tick since
+    replies = rig.send(mavlink2.MAVLink_mission_set_current_message(1, 1, 2))
+    assert [(m.seq, m.mission_state) for m in of_type(replies, "MISSION_CURRENT")] == [
+        (2, mavlink2.MISSION_STATE_ACTIVE)] * 2  # the answer, then the on-change report
+    assert rig.v.disarm(rig.t, force=True) is None
+    replies = rig.send(mavlink2.MAVLink_mission_set_current_message(1, 1, 3))
+    assert of_type(replies, "MISSION_CURRENT")[0].mission_state == mavlink2.MISSION_STATE_PAUSED
+
+
 def test_unknown_commands_are_unsupported_and_others_targets_are_ignored():
     rig = Rig()
     assert rig.result(cmd(mavlink2.MAV_CMD_PREFLIGHT_CALIBRATION)) == UNSUPPORTED

@@ -1,0 +1,86 @@
+"""On-ground detection, "has flown" and the auto-disarm timer (after PX4's land detector).
+
+Inputs are explicit (a valid state, whether the vehicle is armed, the time in seconds);
+outputs are :attr:`LandDetector.on_ground`, :attr:`LandDetector.has_flown` and
+:meth:`LandDetector.disarm_due`. No MAVLink, no clock.
+
+- On the ground: within :data:`GROUND_TOLERANCE_M` of the ground plane (down = 0, the flat
+  ground at home) and slower than :data:`GROUND_SPEED_MPS`, for :data:`GROUND_DEBOUNCE_S`;
+  leaving that band is "in the air" at once. The vehicle starts on the ground.
+- Has flown: seen in the air while armed, or armed in the air. Only a vehicle that has
+  flown (or that is landing on purpose) is disarmed automatically, so arming on the
+  ground and waiting never ends in a disarm.
+- Auto-disarm: due once the vehicle has wanted it for the whole delay
+  (``COM_DISARM_LAND``) without a break.
+"""
+
+from __future__ import annotations
+
+import math
+
+from hexlink.state import VehicleState
+
+__all__ = ["GROUND_DEBOUNCE_S", "GROUND_SPEED_MPS", "GROUND_TOLERANCE_M", "LandDetector"]
+
+GROUND_TOLERANCE_M = 0.15
+"""Within this of down = 0 counts as on the ground."""
+GROUND_SPEED_MPS = 0.3
+"""And slower than this (the norm of the NED velocity)."""
+GROUND_DEBOUNCE_S = 0.3
+"""For this long without a break."""
+
+
+class LandDetector:
+    """Whether the vehicle is on the ground, whether it has flown, and when to disarm."""
+
+    def __init__(self) -> None:
+        self._on_ground = True  # the vehicle starts landed at home
+        self._ground_since_s: float | None = None
+        self._has_flown = False
+        self._disarm_since_s: float | None = None
+
+    @property
+    def on_ground(self) -> bool:
+        return self._on_ground
+
+    @property
+    def has_flown(self) -> bool:
+        """Seen in the air since it was armed (or armed in the air)."""
+        return self._has_flown
+
+    def update(self, state: VehicleState, armed: bool, now_s: float) -> None:
+        """Take one valid state (NED metres, m/s) at ``now_s``."""
+        down = state.position_ned_m[2]
+        speed = math.sqrt(sum(v * v for v in state.velocity_ned_mps))
+        if down > -GROUND_TOLERANCE_M and speed < GROUND_SPEED_MPS:
+            if self._ground_since_s is None:
+                self._ground_since_s = now_s
+            if not self._on_ground and now_s - self._ground_since_s >= GROUND_DEBOUNCE_S:
+                self._on_ground = True
+        else:
+            self._ground_since_s = None
+            self._on_ground = False
+            if armed:
+                self._has_flown = True
+
+    def armed(self) -> None:
+        """The vehicle was just armed: it has flown only if it is in the air already."""
+        self._has_flown = not self._on_ground
+        self._disarm_since_s = None
+
+    def disarmed(self) -> None:
+        self._disarm_since_s = None
+
+    def disarm_due(self, *, armed: bool, state_valid: bool, landing: bool, idle: bool,
+                   now_s: float, delay_s: float) -> bool:
+        """True once an auto-disarm is due: armed with a valid state, on the ground, and
+        either ``landing`` (a landing is what is being flown) or, after a flight, ``idle``
+        (nothing is being flown, or a hold), for ``delay_s`` seconds."""
+        wants = armed and state_valid and self._on_ground and (
+            landing or (self._has_flown and idle))
+        if not wants:
+            self._disarm_since_s = None
+            return False
+        if self._disarm_since_s is None:
+            self._disarm_since_s = now_s
+        return now_s - self._disarm_since_s >= delay_s

@@ -1,0 +1,194 @@
+"""What the vehicle says of itself: the scheduled streams, and HEARTBEAT, MISSION_CURRENT
+and EXTENDED_SYS_STATE again whenever what they say changes.
+
+:class:`Reporter` builds telemetry (:mod:`hexlink.telemetry`) from a :class:`Status`, the
+facade's snapshot of the vehicle, which it asks for when it needs one. It keeps the boot
+clock (``time_boot_ms`` counts from the first call the vehicle got), the last thrusts
+commanded, the stream scheduler (rates as SET_MESSAGE_INTERVAL left them) and what each
+on-change message said when it last went out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from hexlink import telemetry
+from hexlink.mission.transfer import MissionTransfer
+from hexlink.state import VehicleState
+
+__all__ = ["AUTOPILOT_VERSION", "Reporter", "Status", "landed_state"]
+
+AUTOPILOT_VERSION = mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+"""Served on request only, never streamed."""
+
+
+class Status(NamedTuple):
+    """The vehicle as its telemetry reports it."""
+
+    custom_mode: int
+    armed: bool
+    state_valid: bool
+    state: VehicleState | None  # the last valid state; None while the state is invalid
+    landed_state: int  # MAV_LANDED_STATE
+    mission_state: int  # MISSION_STATE
+    home: tuple[float, float, float]  # lat_deg, lon_deg, alt_amsl_m
+    armable: bool  # arming would be accepted now
+
+
+def landed_state(*, state_valid: bool, on_ground: bool, armed: bool, climbing: bool,
+                 landing: bool) -> int:
+    """MAV_LANDED_STATE: UNDEFINED without a valid state; on the ground, TAKEOFF while an
+    armed vehicle is about to climb, else ON_GROUND; in the air, LANDING while a landing is
+    flown, TAKEOFF while a takeoff is, else IN_AIR."""
+    if not state_valid:
+        return mavlink2.MAV_LANDED_STATE_UNDEFINED
+    if on_ground:
+        if armed and climbing:
+            return mavlink2.MAV_LANDED_STATE_TAKEOFF
+        return mavlink2.MAV_LANDED_STATE_ON_GROUND
+    if landing:
+        return mavlink2.MAV_LANDED_STATE_LANDING
+    if climbing:
+        return mavlink2.MAV_LANDED_STATE_TAKEOFF
+    return mavlink2.MAV_LANDED_STATE_IN_AIR
+
+
+def _system_status(status: Status) -> int:
+    if not status.armed:
+        return mavlink2.MAV_STATE_STANDBY
+    return mavlink2.MAV_STATE_ACTIVE if status.state_valid else mavlink2.MAV_STATE_CRITICAL
+
+
+class Reporter:
+    """Telemetry messages from :class:`Status` snapshots (``status()`` gives one).
+
+    Parameters
+    ----------
+    system_id : int
+        Ours, for AUTOPILOT_VERSION.
+    transfer : MissionTransfer
+        Builds MISSION_CURRENT (its own replies carry the same message).
+    status : callable
+        The vehicle's :class:`Status` as it stands.
+    """
+
+    def __init__(self, system_id: int, transfer: MissionTransfer,
+                 status: Callable[[], Status]) -> None:
+        self.scheduler = telemetry.TelemetryScheduler()
+        self._system_id = system_id
+        self._transfer = transfer
+        self._status = status
+        self._t0_s: float | None = None
+        self._now_s = 0.0
+        self._thrusts_n: tuple[float, ...] | None = None
+        self._last_mission_current: tuple[int, int, int] | None = None
+        self._last_heartbeat: tuple[int, bool, int] | None = None
+        self._last_landed: int | None = None
+
+    def clock(self, now_s: float) -> None:
+        """The time of the call the vehicle is in (the first one is boot)."""
+        if self._t0_s is None:
+            self._t0_s = now_s
+        self._now_s = now_s
+
+    def thrusts(self, thrusts_n: Sequence[float]) -> None:
+        """The motor thrusts (N) just commanded; kept as they were if not numbers."""
+        try:
+            self._thrusts_n = tuple(float(t) for t in thrusts_n)[:telemetry.MOTOR_COUNT]
+        except (TypeError, ValueError):
+            pass
+
+    def serves(self, msg_id: int | None) -> bool:
+        """True for a message REQUEST_MESSAGE may ask for: a stream or AUTOPILOT_VERSION."""
+        return msg_id in self.scheduler.streams or msg_id == AUTOPILOT_VERSION
+
+    def changes(self) -> list[Any]:
+        """MISSION_CURRENT, HEARTBEAT and EXTENDED_SYS_STATE if what they say changed since
+        they last went out (the last two only once they went out once: their first copies
+        come with the first stream)."""
+        status = self._status()
+        out = []
+        if self._mission_current_key(status) != self._last_mission_current:
+            out.append(self._mission_current(status))
+        if (self._last_heartbeat is not None
+                and self._heartbeat_key(status) != self._last_heartbeat):
+            out.append(self._heartbeat(status))
+        if self._last_landed is not None and status.landed_state != self._last_landed:
+            out.append(self._extended_sys_state(status))
+        return out
+
+    def due(self, now_s: float) -> list[Any]:
+        """The streams due at ``now_s``, those that have something to say."""
+        out = []
+        for msg_id in self.scheduler.due(now_s):
+            msg = self.build(msg_id)
+            if msg is not None:
+                out.append(msg)
+        return out
+
+    def requested(self, msg_id: int) -> Any:
+        """The answer to REQUEST_MESSAGE ``msg_id``: as :meth:`build`, except that
+        ACTUATOR_OUTPUT_STATUS says zero thrust before the first control step."""
+        if msg_id == telemetry.MSG_ACTUATOR_OUTPUT_STATUS and self._thrusts_n is None:
+            return telemetry.actuator_output_status([0.0] * telemetry.MOTOR_COUNT,
+                                                    self._boot_ms() * 1000)
+        return self.build(msg_id)
+
+    def build(self, msg_id: int) -> Any:
+        """One telemetry message by id, or None when there is nothing to say yet."""
+        status = self._status()
+        if msg_id == telemetry.MSG_HEARTBEAT:
+            return self._heartbeat(status)
+        if msg_id == telemetry.MSG_SYS_STATUS:
+            return telemetry.sys_status(status.state_valid, status.armable)
+        if msg_id == telemetry.MSG_EXTENDED_SYS_STATE:
+            return self._extended_sys_state(status)
+        if msg_id == telemetry.MSG_MISSION_CURRENT:
+            return self._mission_current(status)
+        if msg_id == telemetry.MSG_HOME_POSITION:
+            return telemetry.home_position(status.home, self._boot_ms() * 1000)
+        if msg_id == telemetry.MSG_ACTUATOR_OUTPUT_STATUS:
+            if self._thrusts_n is None:
+                return None
+            return telemetry.actuator_output_status(self._thrusts_n, self._boot_ms() * 1000)
+        if msg_id == AUTOPILOT_VERSION:
+            return telemetry.autopilot_version(self._system_id)
+        state = status.state
+        if state is None:
+            return None
+        if msg_id == telemetry.MSG_GLOBAL_POSITION_INT:
+            return telemetry.global_position_int(state, status.home, self._boot_ms())
+        if msg_id == telemetry.MSG_LOCAL_POSITION_NED:
+            return telemetry.local_position_ned(state, self._boot_ms())
+        if msg_id == telemetry.MSG_ATTITUDE:
+            return telemetry.attitude(state, self._boot_ms())
+        if msg_id == telemetry.MSG_ATTITUDE_QUATERNION:
+            return telemetry.attitude_quaternion(state, self._boot_ms())
+        return None
+
+    # -- the on-change messages ----------------------------------------------------------
+
+    def _boot_ms(self) -> int:
+        return max(0, round((self._now_s - (self._t0_s or 0.0)) * 1000.0))
+
+    def _heartbeat_key(self, status: Status) -> tuple[int, bool, int]:
+        return (status.custom_mode, status.armed, _system_status(status))
+
+    def _mission_current_key(self, status: Status) -> tuple[int, int, int]:
+        return (self._transfer.current_seq, len(self._transfer.mission), status.mission_state)
+
+    def _heartbeat(self, status: Status) -> Any:
+        self._last_heartbeat = self._heartbeat_key(status)
+        return telemetry.heartbeat(status.custom_mode, status.armed, _system_status(status))
+
+    def _mission_current(self, status: Status) -> Any:
+        self._transfer.mission_state = status.mission_state
+        self._last_mission_current = self._mission_current_key(status)
+        return self._transfer.mission_current_message()
+
+    def _extended_sys_state(self, status: Status) -> Any:
+        self._last_landed = status.landed_state
+        return telemetry.extended_sys_state(status.landed_state)
