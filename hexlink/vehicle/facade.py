@@ -1,0 +1,351 @@
+"""The vehicle's facade: :class:`Vehicle`, one object with the runner's API.
+
+It owns the vehicle's parts (:mod:`hexlink.vehicle` lists them), routes every input to the
+one that owns it, and drains what they said, followed by the on-change telemetry. The
+rules the vehicle follows are in the package docstring (:mod:`hexlink.vehicle`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from hexlink.airframe import AIRFRAME_NAMES
+from hexlink.flight_plan import FlightPlan, FlightProgress
+from hexlink.mission.items import Mission, MissionError
+from hexlink.mission.transfer import (
+    CurrentRequested,
+    MissionCleared,
+    MissionCommitted,
+    MissionTransfer,
+    UploadFailed,
+)
+from hexlink.params import ParamRefused, Params
+from hexlink.signing import is_harmless, is_trusted
+from hexlink.state import VehicleState
+from hexlink.vehicle.commander import Commander
+from hexlink.vehicle.commands import CommandHandler
+from hexlink.vehicle.land_detector import LandDetector
+from hexlink.vehicle.link_loss import LinkLossMonitor
+from hexlink.vehicle.mission_progress import MissionProgress
+from hexlink.vehicle.modes import Mode, custom_mode_of
+from hexlink.vehicle.navigator import Navigator
+from hexlink.vehicle.outbox import Outbox
+from hexlink.vehicle.reporter import Reporter, Status, landed_state
+from hexlink.vehicle.state_watch import StateWatch, is_usable
+
+__all__ = ["DEFAULT_HOME", "HANDLED_MESSAGES", "Vehicle"]
+
+DEFAULT_HOME = (47.397742, 8.545594, 488.0)
+"""PX4 SITL's default home (Zurich): latitude, longitude (deg), altitude AMSL (m)."""
+
+_REFUSAL_NOTE_S = 5.0  # at most one "unsigned message dropped" STATUSTEXT this often
+
+_MISSION_MESSAGES = frozenset({
+    "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
+    "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_CLEAR_ALL",
+    "MISSION_SET_CURRENT", "MISSION_WRITE_PARTIAL_LIST", "MISSION_REQUEST_PARTIAL_LIST",
+})
+_PARAM_MESSAGES = frozenset({"PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"})
+
+HANDLED_MESSAGES = _MISSION_MESSAGES | _PARAM_MESSAGES | frozenset({
+    "HEARTBEAT", "COMMAND_LONG", "COMMAND_INT", "SET_MODE"})
+"""Every message type :meth:`Vehicle.handle` acts on (a link may decode only these)."""
+
+
+class Vehicle:
+    """Modes, arming, mission progress, failsafes and telemetry of one vehicle (sans-IO).
+
+    Parameters
+    ----------
+    airframe_kind : str
+        ``"planar-hex"`` or ``"omni-hex"``; only the omni-hex flies attitude waypoints.
+    home : (lat_deg, lon_deg, alt_amsl_m)
+        The local NED origin, on the ground; :func:`load_mission` replaces it with the
+        mission's home while disarmed.
+    params : Params, optional
+        Shared with the controller runner (see the package docstring); a new one if None.
+    system_id, component_id : int
+        Ours (MAVSDK only talks to 1/1 as an autopilot).
+    link_loss_action : str, optional
+        ``"continue"``, ``"hold"``, ``"return"`` or ``"land"``: sets ``NAV_DLL_ACT``.
+        None leaves the parameter as it is (default "continue").
+    require_signing : bool
+        Refuse unsigned messages that would change anything (see the package docstring).
+
+    Attributes
+    ----------
+    params : Params
+    refused_unsigned : int
+        Messages dropped because signing is required and they were not signed.
+    """
+
+    def __init__(
+        self,
+        airframe_kind: str,
+        home: tuple[float, float, float] = DEFAULT_HOME,
+        params: Params | None = None,
+        system_id: int = 1,
+        component_id: int = 1,
+        link_loss_action: str | None = None,
+        *,
+        require_signing: bool = False,
+    ) -> None:
+        if airframe_kind not in AIRFRAME_NAMES:
+            raise ValueError(
+                f"unknown airframe kind {airframe_kind!r}; expected one of "
+                f"{', '.join(AIRFRAME_NAMES)}")
+        self.airframe_kind = airframe_kind
+        self.system_id = system_id
+        self.component_id = component_id
+        self.require_signing = require_signing
+        self.params = params if params is not None else Params(
+            system_id=system_id, component_id=component_id, airframe_kind=airframe_kind)
+        if link_loss_action is not None:
+            self.params.set_link_loss_action(link_loss_action)
+            self.params.pop_events()
+        self.refused_unsigned = 0
+        self._last_refusal_note_s = -math.inf
+
+        self._outbox = Outbox()
+        self._transfer = MissionTransfer(system_id=system_id, component_id=component_id)
+        self._progress = MissionProgress()
+        self._watch = StateWatch()
+        self._land = LandDetector()
+        self._link = LinkLossMonitor()
+        self._navigator = Navigator(airframe_kind, home, self.params, self._transfer,
+                                    self._progress, self._watch, self._land, self._outbox)
+        self._commander = Commander(self.params, self._navigator, self._progress, self._watch,
+                                    self._land, self._outbox)
+        self._reporter = Reporter(system_id, self._transfer, self._status)
+        self._commands = CommandHandler(system_id, component_id, self._commander,
+                                        self._navigator, self._reporter, self.params,
+                                        self._outbox)
+
+    # == read-only state ==================================================================
+
+    @property
+    def plan(self) -> FlightPlan:
+        """What to fly; ``epoch`` increases whenever anything in it changes."""
+        return self._navigator.plan
+
+    @property
+    def armed(self) -> bool:
+        return self._commander.armed
+
+    @property
+    def mode(self) -> str:
+        """The :class:`Mode` in force (shown in the next HEARTBEAT)."""
+        return self._commander.mode
+
+    @property
+    def custom_mode(self) -> int:
+        return custom_mode_of(self._commander.mode)
+
+    @property
+    def home(self) -> tuple[float, float, float]:
+        """(lat_deg, lon_deg, alt_amsl_m) of the local origin."""
+        return self._navigator.home
+
+    @property
+    def mission(self) -> Mission:
+        """The committed mission and the home it is flown about."""
+        return Mission(self._transfer.mission, self._navigator.home)
+
+    @property
+    def current_seq(self) -> int:
+        return self._transfer.current_seq
+
+    @property
+    def mission_state(self) -> int:
+        """MISSION_STATE_* as MISSION_CURRENT reports it."""
+        return int(self._progress.state)
+
+    @property
+    def state_valid(self) -> bool:
+        return self._watch.valid
+
+    @property
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE as EXTENDED_SYS_STATE reports it."""
+        return landed_state(
+            state_valid=self._watch.valid, on_ground=self._land.on_ground,
+            armed=self._commander.armed, climbing=self._navigator.climbing(),
+            landing=self._navigator.landing_intended())
+
+    @property
+    def link_lost(self) -> bool:
+        return self._link.lost
+
+    def arming_problem(self) -> str | None:
+        """Why arming would be refused now (one sentence), or None."""
+        return self._commander.arming_problem()
+
+    # == the runner's entry points ========================================================
+
+    def handle(self, msg: Any, now_s: float) -> list:
+        """Answer one message from a ground station; returns the messages to send."""
+        self._reporter.clock(now_s)
+        if msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == self.component_id:
+            return self._drain()  # our own messages looped back
+        kind = msg.get_type()
+        trusted = not self.require_signing or is_trusted(msg)
+        if not trusted and not is_harmless(msg):
+            self._refuse_unsigned(msg, now_s)
+            return self._drain()
+        if kind == "HEARTBEAT":
+            # Our own system's components are not a ground station.
+            if trusted and msg.get_srcSystem() != self.system_id and self._link.heartbeat(now_s):
+                self._outbox.say("GCS link regained", mavlink2.MAV_SEVERITY_NOTICE)
+        elif kind in _MISSION_MESSAGES:
+            # Its MISSION_CURRENT replies report the mission state in force.
+            self._transfer.mission_state = self.mission_state
+            self._outbox.extend(self._transfer.handle(msg, now_s))
+            self._on_transfer_events()
+        elif kind in _PARAM_MESSAGES:
+            self._outbox.extend(self.params.handle(msg))
+            self._on_param_events()
+        elif kind in ("COMMAND_LONG", "COMMAND_INT"):
+            self._commands.on_command(msg, now_s)
+        elif kind == "SET_MODE":
+            self._commands.on_set_mode(msg)
+        return self._drain()
+
+    def tick(self, now_s: float) -> list:
+        """Telemetry that is due, transfer retries, staleness and link-loss checks."""
+        self._reporter.clock(now_s)
+        self._outbox.note(self._watch.check(now_s))
+        self._outbox.extend(self._transfer.tick(now_s))
+        self._on_transfer_events()
+        self._check_link(now_s)
+        self._outbox.extend(self._reporter.due(now_s))
+        return self._drain()
+
+    def observe(
+        self,
+        state: VehicleState | None,
+        thrusts_n: Sequence[float],
+        progress: FlightProgress | None,
+        now_s: float,
+    ) -> list:
+        """Take the result of one control step; returns event messages (progress, landed)."""
+        self._reporter.clock(now_s)
+        if state is not None and is_usable(state):
+            self._outbox.note(self._watch.accept(state, now_s))
+            self._land.update(state, self._commander.armed, now_s)
+        else:
+            self._outbox.note(self._watch.reject("the vehicle state is missing or not finite"))
+        self._reporter.thrusts(thrusts_n)
+        if progress is not None:
+            self._commander.on_progress(progress)
+        self._commander.check_auto_disarm(now_s)
+        return self._drain()
+
+    # == direct control (the runner's own commands; replies go out with the next call) ====
+
+    def load_mission(self, mission: Mission) -> None:
+        """Commit ``mission`` as if uploaded (the atomic rule included); the home follows
+        the mission's while disarmed. Raises :class:`MissionError` if it is refused."""
+        old_home = self._navigator.home
+        if not self._commander.armed:
+            self._navigator.set_home(mission.home)
+        # Straight into the store (no degE7 round trip): a file flies exactly its waypoints.
+        # A ground station's upload that this cuts off is told so (OPERATION_CANCELLED).
+        try:
+            self._outbox.extend(self._transfer.replace_mission(mission.items))
+        except MissionError:
+            self._navigator.set_home(old_home)
+            raise
+        self._on_transfer_events()
+
+    def arm(self, now_s: float) -> str | None:
+        """Arm; None on success, else the reason it was refused (one sentence)."""
+        self._reporter.clock(now_s)
+        return self._commander.arm(force=False).reason
+
+    def disarm(self, now_s: float, force: bool = False) -> str | None:
+        """Disarm; refused in the air unless ``force``."""
+        self._reporter.clock(now_s)
+        return self._commander.disarm(force=force).reason
+
+    def start_mission(self, now_s: float) -> str | None:
+        """Switch to AUTO.MISSION from the first item; None or the refusal reason."""
+        self._reporter.clock(now_s)
+        return self._commander.start_mission_from(0).reason
+
+    def hold(self, now_s: float) -> str | None:
+        """AUTO.LOITER (pause)."""
+        self._reporter.clock(now_s)
+        return self._commander.set_mode(Mode.LOITER).reason
+
+    def land(self, now_s: float) -> str | None:
+        """AUTO.LAND, straight down where the vehicle is."""
+        self._reporter.clock(now_s)
+        return self._commander.set_mode(Mode.LAND).reason
+
+    def return_to_launch(self, now_s: float) -> str | None:
+        """AUTO.RTL."""
+        self._reporter.clock(now_s)
+        return self._commander.set_mode(Mode.RTL).reason
+
+    def takeoff(self, now_s: float, altitude_m: float | None = None) -> str | None:
+        """AUTO.TAKEOFF to ``altitude_m`` above home (``MIS_TAKEOFF_ALT`` if None)."""
+        self._reporter.clock(now_s)
+        altitude = self.params.takeoff_altitude_m if altitude_m is None else altitude_m
+        return self._commander.takeoff(altitude).reason
+
+    # == inside ===========================================================================
+
+    def _status(self) -> Status:
+        return Status(
+            custom_mode=self.custom_mode, armed=self._commander.armed,
+            state_valid=self._watch.valid, state=self._watch.state,
+            landed_state=self.landed_state, mission_state=self.mission_state,
+            home=self._navigator.home, armable=self._commander.arming_problem() is None)
+
+    def _drain(self) -> list:
+        """What the parts said in this call, then the on-change telemetry."""
+        self._outbox.extend(self._reporter.changes())
+        return self._outbox.drain()
+
+    def _on_transfer_events(self) -> None:
+        for event in self._transfer.pop_events():
+            match event:
+                case MissionCommitted(count=count):
+                    self._commander.on_mission_committed(count)
+                case MissionCleared():
+                    self._commander.on_mission_cleared()
+                case CurrentRequested(seq=seq):
+                    self._commander.jump_to(seq)
+                case UploadFailed(reason=reason):
+                    self._outbox.say(f"Mission upload failed: {reason}",
+                                     mavlink2.MAV_SEVERITY_WARNING)
+
+    def _on_param_events(self) -> None:
+        for event in self.params.pop_events():
+            if isinstance(event, ParamRefused):
+                self._outbox.say(f"Parameter refused: {event.reason}",
+                                 mavlink2.MAV_SEVERITY_WARNING)
+
+    def _refuse_unsigned(self, msg: Any, now_s: float) -> None:
+        self.refused_unsigned += 1
+        if now_s - self._last_refusal_note_s >= _REFUSAL_NOTE_S or now_s < self._last_refusal_note_s:
+            self._last_refusal_note_s = now_s
+            # Short enough for one STATUSTEXT with the common message names.
+            self._outbox.say(f"Unsigned {msg.get_type()} from {msg.get_srcSystem()}/"
+                             f"{msg.get_srcComponent()} dropped", mavlink2.MAV_SEVERITY_WARNING)
+
+    def _check_link(self, now_s: float) -> None:
+        commander = self._commander
+        response = self._link.check(
+            now_s, timeout_s=self.params.link_loss_timeout_s,
+            action=self.params.link_loss_action,
+            in_flight=commander.armed and not self._land.on_ground, mode=commander.mode)
+        if response is None:
+            return
+        self._outbox.say(response.text, response.severity)
+        if response.mode is not None:
+            commander.set_mode(response.mode)  # its refusal, if any, goes unsaid
