@@ -40,21 +40,26 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import gc
 import math
 import select
 import signal
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import NamedTuple
 
 from hexlink.airframe import Airframe, OmniHexParams, load_airframe
-from hexlink.control.planar import PLANAR_CONTROLLERS, PlanarController
-from hexlink.control.route import build_route
-from hexlink.errors import UserError
-from hexlink.flight_plan import FlightPlan, FlightProgress, PlanKind, VehicleProtocol, Waypoint
+from hexlink.controllers import (
+    ControlStep,
+    check_controller,
+    control_step,
+    controller_names,
+    default_controller,
+    make_controller,
+    with_params,
+)
+from hexlink.flight_plan import FlightPlan, FlightProgress, PlanKind, VehicleProtocol
 from hexlink.link import (
     DEFAULT_HOST,
     GCS_PORT,
@@ -70,6 +75,7 @@ from hexlink.log_preamble import params_marker_messages, plan_marker_messages, p
 from hexlink.mission.items import Mission
 from hexlink.navigation import mission_to_waypoints
 from hexlink.params import Params
+from hexlink.plant_link import normalized_controls, state_from_odometry
 from hexlink.state import VehicleState
 from hexlink.tlog import TlogWriter
 from hexlink.vehicle import Vehicle
@@ -92,11 +98,10 @@ __all__ = [
     "with_params",
 ]
 
-OMNI_CONTROLLER_NAMES = ("lyapunov", "lyapunov-di")
+OMNI_CONTROLLER_NAMES = controller_names("omni-hex")
 _ODOMETRY = mavlink.MAVLINK_MSG_ID_ODOMETRY
 _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _LOCKSTEP = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
-_BODY_FRD = mavlink.MAV_FRAME_BODY_FRD
 _SILENT_OBSERVE_S = 0.1
 _MAX_BACKLOG = 5  # real time: states queued beyond this many are logged, not stepped
 _TICK_US = 20_000  # vehicle.tick at 50 Hz of companion clock
@@ -110,68 +115,6 @@ _CONTROLS_LAYOUT = MessageLayout(mavlink.MAVLink_hil_actuator_controls_message)
 
 def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
-
-
-# --- controllers --------------------------------------------------------------------------
-
-
-def default_controller(airframe: Airframe) -> str:
-    return "lyapunov" if isinstance(airframe, OmniHexParams) else "path"
-
-
-def _omni_module():
-    try:
-        from hexlink.control import omni
-    except ImportError:
-        raise UserError("the omni-hex controllers are not available: hexlink.control.omni "
-                        "(OmniController) is missing from this installation") from None
-    return omni
-
-
-def check_controller(airframe: Airframe, name: str) -> None:
-    """Raise :class:`UserError` (one sentence) unless ``name`` flies ``airframe``."""
-    if isinstance(airframe, OmniHexParams):
-        names = getattr(_omni_module(), "OMNI_CONTROLLERS", OMNI_CONTROLLER_NAMES)
-    else:
-        names = PLANAR_CONTROLLERS
-    if name not in names:
-        raise UserError(f"unknown controller {name!r} for the {airframe.kind} airframe; "
-                        f"choose {' or '.join(names)}")
-
-
-def planar_gains(params: Params) -> dict:
-    """PlanarController's gain fields as ``params`` has them (keyword arguments)."""
-    return {"locomotion_gains": params.locomotion_gains(), "lelkov_gains": params.lelkov_gains(),
-            "path_gains": params.path_gains()}
-
-
-def make_controller(airframe: Airframe, name: str, start_ned_m: Sequence[float],
-                    waypoints: Sequence[Waypoint], control_period_s: float,
-                    params: Params | None = None):
-    """The controller that flies ``waypoints`` from ``start_ned_m`` (a pure object with
-    ``initial_memory(state)`` and ``step(state, memory) -> (thrusts_n, memory, info)``),
-    with the gains of ``params`` (the defaults if None)."""
-    if isinstance(airframe, OmniHexParams):
-        omni = _omni_module()
-        gains = {"gains": params.lyapunov_gains()} if params is not None else {}
-        return omni.OmniController.from_waypoints(name, airframe, waypoints, start_ned_m,
-                                                  control_period_s=control_period_s, **gains)
-    gains = planar_gains(params) if params is not None else {}
-    return PlanarController(name, airframe, build_route(start_ned_m, waypoints), control_period_s, **gains)
-
-
-def with_params(controller, params: Params):
-    """``controller`` with the gains of ``params``, same route (memory stays valid).
-
-    ``dataclasses.replace`` builds a new controller: a PlanarController's ``__post_init__``
-    derives the path plan and locomotion constants from the new gains; an omni controller
-    takes eq. 29's (its memory, the disturbance estimate included, carries over).
-    """
-    if isinstance(controller, PlanarController):
-        return dataclasses.replace(controller, **planar_gains(params))
-    if isinstance(controller, _omni_module().OmniController):
-        return dataclasses.replace(controller, gains=params.lyapunov_gains())
-    return controller
 
 
 # --- vehicles -----------------------------------------------------------------------------
@@ -209,67 +152,6 @@ class StepRecord(NamedTuple):
     progress: FlightProgress | None
     plan: FlightPlan
     controller: object | None
-
-
-def state_from_odometry(fields: tuple) -> VehicleState | None:
-    """ODOMETRY in wire order (:class:`~hexlink.link.MessageLayout`) -> VehicleState, or None
-    if a value is not finite.
-
-    Velocity is read in ``child_frame_id``: NED as the plant sends it; MAV_FRAME_BODY_FRD
-    (what other simulators send) is rotated to NED.
-    """
-    # time_usec, x, y, z, q[4], vx, vy, vz, p, q, r, covariances[42], frame_id, child_frame_id
-    values = fields[1:14]
-    if not all(map(math.isfinite, values)):
-        return None
-    q = fields[4:8]
-    velocity = fields[8:11]
-    if fields[57] == _BODY_FRD:
-        velocity = _rotate(q, velocity)
-    return VehicleState(fields[0] / 1e6, fields[1:4], velocity, q, fields[11:14])
-
-
-def _rotate(q, v):
-    w, x, y, z = q
-    cx = 2.0 * (y * v[2] - z * v[1])
-    cy = 2.0 * (z * v[0] - x * v[2])
-    cz = 2.0 * (x * v[1] - y * v[0])
-    return (v[0] + w * cx + y * cz - z * cy, v[1] + w * cy + z * cx - x * cz, v[2] + w * cz + x * cy - y * cx)
-
-
-class ControlStep(NamedTuple):
-    """One control step of a plan (:func:`control_step`)."""
-
-    thrusts_n: list[float]
-    memory: object
-    info: object
-    progress: FlightProgress | None
-    flying: bool
-
-
-def control_step(controller, memory, plan: FlightPlan, state: VehicleState) -> ControlStep:
-    """Run the controller on ``state`` if ``plan`` flies (armed, not idle), else zero thrust.
-
-    The one definition of a step that the companion, the golden-log recorder and replay share.
-    """
-    if not (plan.armed and plan.kind != PlanKind.IDLE and controller is not None):
-        return ControlStep([0.0] * 6, memory, None, None, False)
-    thrusts, memory, info = controller.step(state, memory)
-    done = bool(info.done)
-    reached = len(plan.waypoints) if done else max(0, info.target_index - 1)
-    return ControlStep(thrusts, memory, info, FlightProgress(plan.epoch, reached, done), True)
-
-
-def normalized_controls(thrusts_n: Sequence[float], airframe: Airframe) -> list[float]:
-    """HIL_ACTUATOR_CONTROLS ``controls[0..5]``: thrust / thrust_max per motor, within the
-    plant's range [thrust_min / thrust_max, 1]; NaN becomes 0."""
-    k = airframe.thrust_max_n
-    lo = airframe.thrust_min_n / k
-    out = []
-    for t in thrusts_n:
-        c = t / k
-        out.append(c if lo <= c <= 1.0 else (1.0 if c > 1.0 else lo if c < lo else 0.0))
-    return out
 
 
 class Companion:

@@ -26,17 +26,14 @@ from __future__ import annotations
 import errno
 import select
 import socket
-import struct
 import time
 from collections.abc import Callable, Collection
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
-
-from fastcrc import crc16
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from typing import TYPE_CHECKING
 
 from hexlink.errors import HexlinkError
 from hexlink.signing import SignatureFirst
+from hexlink.wire import MessageLayout, Packet, crc_ok, frame_size, mavlink, packet_header
 
 if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)
     from typing_extensions import Self
@@ -63,14 +60,7 @@ QGC_PORT = 14550  # QGroundControl listens here by default
 
 Address = tuple[str, int]
 
-_V1, _V2 = 0xFE, 0xFD
-_V1_OVERHEAD = 8  # magic, len, seq, sys, comp, msgid, crc16
-_V2_OVERHEAD = 12  # magic, len, incompat, compat, seq, sys, comp, msgid(3), crc16
-_SIGNATURE_LEN = 13
-_IFLAG_SIGNED = 0x01
 _MAX_DATAGRAM = 65535
-_CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mavlink.mavlink_map.items()}
-_mcrf4xx = crc16.mcrf4xx
 
 
 class _LinkMAVLink(SignatureFirst, mavlink.MAVLink):
@@ -81,20 +71,6 @@ class _LinkMAVLink(SignatureFirst, mavlink.MAVLink):
 
 # MAVLink 2 signing timestamps count 10 us units from 2015-01-01 00:00 UTC.
 _SIGNING_EPOCH_S = 1420070400
-
-
-class Packet(NamedTuple):
-    """One valid packet of a received datagram.
-
-    ``msg`` is the decoded pymavlink message, or None when its id was not asked for
-    (``raw`` is then CRC-checked but not decoded). ``raw`` is the packet exactly as it came.
-    """
-
-    msgid: int
-    sysid: int
-    compid: int
-    raw: bytes
-    msg: object | None
 
 
 @dataclass
@@ -128,75 +104,6 @@ def parse_address(text: str, default_host: str = DEFAULT_HOST) -> Address:
     if not 0 <= number <= 65535:
         raise LinkError(f"{text!r} is not an address: expected HOST:PORT with a port 0-65535")
     return (host or default_host, number)
-
-
-def frame_size(data: bytes, i: int) -> int:
-    """Length of the MAVLink frame that would start at ``data[i]`` (0: no magic there or
-    unknown incompat flags); it may run past the end of ``data``."""
-    magic = data[i]
-    n = len(data)
-    if magic == _V2 and i + 3 <= n and not data[i + 2] & ~_IFLAG_SIGNED:
-        return _V2_OVERHEAD + data[i + 1] + (_SIGNATURE_LEN if data[i + 2] & _IFLAG_SIGNED else 0)
-    if magic == _V1 and i + 2 <= n:
-        return _V1_OVERHEAD + data[i + 1]
-    return 0
-
-
-def _header(packet: bytes) -> tuple[int, int, int, int]:
-    """(msgid, sysid, compid, trailer length: crc + signature) of a framed packet."""
-    if packet[0] == _V2:
-        trailer = 2 + (_SIGNATURE_LEN if packet[2] & _IFLAG_SIGNED else 0)
-        return packet[7] | packet[8] << 8 | packet[9] << 16, packet[5], packet[6], trailer
-    return packet[5], packet[3], packet[4], 2
-
-
-def _crc_ok(packet: bytes, msgid: int, trailer: int) -> bool:
-    extra = _CRC_EXTRA.get(msgid)
-    if extra is None:
-        return False
-    end = len(packet) - trailer
-    crc = _mcrf4xx(bytes((extra,)), _mcrf4xx(packet[1:end]))
-    return crc == packet[end] | packet[end + 1] << 8
-
-
-_V2_HEADER = struct.Struct("<BBBBBBBHB")
-
-
-class MessageLayout:
-    """One message type's wire layout, precompiled: pack and unpack without pymavlink objects.
-
-    The 250 Hz messages of the plant link (ODOMETRY, HIL_STATE_QUATERNION,
-    HIL_ACTUATOR_CONTROLS) go through this: the bytes are exactly pymavlink's (MAVLink 2,
-    unsigned, trailing zeros stripped; tests compare them), at a fraction of the cost.
-    Values are in wire order (pymavlink's ``ordered_fieldnames``, arrays flattened).
-    """
-
-    def __init__(self, msgclass):
-        self.msgid: int = msgclass.id
-        self.name: str = msgclass.msgname
-        self.struct: struct.Struct = msgclass.unpacker
-        self.size = self.struct.size
-        self._extra = bytes((msgclass.crc_extra,))
-        self._id_low, self._id_high = self.msgid & 0xFFFF, self.msgid >> 16
-
-    def pack(self, seq: int, src_system: int, src_component: int, *values) -> bytes:
-        """The packet of ``values`` (wire order) with the given sequence number and identity."""
-        payload = self.struct.pack(*values).rstrip(b"\x00") or b"\x00"
-        header = _V2_HEADER.pack(_V2, len(payload), 0, 0, seq, src_system, src_component,
-                                 self._id_low, self._id_high)
-        crc = _mcrf4xx(self._extra, _mcrf4xx(payload, _mcrf4xx(header[1:])))
-        return header + payload + crc.to_bytes(2, "little")
-
-    def unpack(self, raw: bytes) -> tuple:
-        """The values (wire order) of a CRC-checked packet of this type (v1 or v2)."""
-        if raw[0] == _V2:
-            end = len(raw) - 2 - (_SIGNATURE_LEN if raw[2] & _IFLAG_SIGNED else 0)
-            payload = raw[10:end]
-        else:
-            payload = raw[6:-2]
-        if len(payload) < self.size:  # MAVLink 2 strips trailing zeros
-            payload = payload + bytes(self.size - len(payload))
-        return self.struct.unpack(payload[:self.size])
 
 
 class UdpEndpoint:
@@ -388,14 +295,14 @@ class UdpEndpoint:
         """The packet, or None if it fails its CRC or signature or has an id the dialect does
         not know (its CRC cannot be checked, so it may as well be garbage: the search goes on
         inside it)."""
-        msgid, sysid, compid, trailer = _header(raw)
-        if msgid not in _CRC_EXTRA:
+        msgid, sysid, compid, trailer = packet_header(raw)
+        if msgid not in mavlink.mavlink_map:
             self.counters.unknown_packets += 1
             return None
         wanted = self.decode_ids is None or msgid in self.decode_ids
         signed_link = self.mav.signing.secret_key is not None
         if not wanted and not signed_link:
-            if not _crc_ok(raw, msgid, trailer):
+            if not crc_ok(raw, msgid, trailer):
                 return None
             return Packet(msgid, sysid, compid, raw, None)
         try:

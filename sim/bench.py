@@ -23,6 +23,7 @@ from hexlink.control import build_kind
 from hexlink.control.omni import OmniController
 from hexlink.control.planar import PlanarController
 from hexlink.control.route import build_route
+from hexlink.controllers import controller_names
 from hexlink.flight_plan import Waypoint
 from hexlink.mission.items import MAV_CMD_WAYPOINT_USER_1
 from sim import omni_hex, planar_hex
@@ -87,10 +88,8 @@ def planar_benchmarks(quick: bool = False) -> dict:
     return {
         "controller_build": build_kind(),
         "plant_build": build_kind(["sim.integrate", "sim.motors", "sim.wind", "sim.planar_hex", "sim.omni_hex"]),
-        "controller_us": {
-            "lelkov": round(_controller_step_us("lelkov", steps), 2),
-            "path": round(_controller_step_us("path", steps), 2),
-        },
+        "controller_us": {name: round(_controller_step_us(name, steps), 2)
+                          for name in controller_names("planar-hex")},
         "plant_step_us": {"planar-hex": round(_plant_step_us(steps * 4), 2)},
         "closed_loop_realtime_factor": round(result.realtime_factor, 1),
     }
@@ -113,7 +112,7 @@ def omni_benchmarks(quick: bool = False) -> dict:
     steps = 2500 if quick else 12500  # 250 Hz: 10 s or the whole 50 s mission
     figures: dict = {"controller_us": {}, "plant_step_us": {}}
     clock = time.perf_counter_ns
-    for name in ("lyapunov", "lyapunov-di"):
+    for name in controller_names("omni-hex"):
         controller = OmniController.from_waypoints(name, model, waypoints, timed_s=10.0)
         x = omni_hex.initial_state()
         t = 0.0

@@ -20,8 +20,7 @@ from hexlink.cli_support import (
     clear_progress,
     show_progress,
 )
-from hexlink.control.omni import OMNI_CONTROLLERS
-from hexlink.control.planar import PLANAR_CONTROLLERS
+from hexlink.controllers import check_controller, default_controller
 from hexlink.errors import UserError
 from hexlink.mission.files import load_mission
 from hexlink.navigation import flown_mission
@@ -29,10 +28,7 @@ from hexlink.params import Params
 from sim import aero_options
 from sim.closed_loop import RunConfig, RunResult, fly_omni, fly_planar
 
-__all__ = ["DEFAULT_CONTROLLERS", "add_arguments", "run", "run_mission"]
-
-DEFAULT_CONTROLLERS = {"planar-hex": "path", "omni-hex": "lyapunov"}
-_CONTROLLERS = {"planar-hex": PLANAR_CONTROLLERS, "omni-hex": OMNI_CONTROLLERS}
+__all__ = ["add_arguments", "run", "run_mission"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -84,14 +80,8 @@ def _check_options(args: argparse.Namespace, kind: str) -> str:
     _positive(args.timed, "--timed", " of seconds")
     _positive(args.plant_mass_scale, "--plant-mass-scale", "")
     _positive(args.plant_inertia_scale, "--plant-inertia-scale", "")
-    controller = args.controller or DEFAULT_CONTROLLERS[kind]
-    allowed = _CONTROLLERS[kind]
-    if controller not in allowed:
-        other = next(k for k in _CONTROLLERS if k != kind)
-        if controller in _CONTROLLERS[other]:
-            raise UserError(f"controller {controller!r} flies the {other} airframe, not {kind}; "
-                            f"choose {' or '.join(allowed)}")
-        raise UserError(f"unknown controller {controller!r} for the {kind} airframe; choose {' or '.join(allowed)}")
+    controller = args.controller or default_controller(kind)
+    check_controller(kind, controller)
     if kind == "planar-hex" and args.timed is not None:
         raise UserError("--timed is for the omni-hex airframe; planar-hex flies to each waypoint in turn")
     if kind == "omni-hex" and args.noise is not None:

@@ -24,8 +24,10 @@ import pytest
 from sitl_helpers import hexsim_command
 
 from hexlink.airframe import load_airframe
-from hexlink.control.omni import OMNI_CONTROLLERS, OmniController, min_jerk
+from hexlink.control.omni import OmniController, min_jerk
 from hexlink.control.route import build_route
+from hexlink.controllers import controller_names, make_controller
+from hexlink.errors import UserError
 from hexlink.flight_plan import Waypoint
 from hexlink.geometry import euler_to_quat, quat_to_euler
 from hexlink.mission.items import MAV_CMD_NAV_WAYPOINT, MAV_CMD_WAYPOINT_USER_1
@@ -69,7 +71,7 @@ def paper():
 @pytest.fixture(scope="module")
 def mismatch():
     scale = ("--timed", "10", "--plant-mass-scale", "1.1", "--plant-inertia-scale", "1.2")
-    return {name: _fly("--controller", name, *scale)[1] for name in OMNI_CONTROLLERS}
+    return {name: _fly("--controller", name, *scale)[1] for name in controller_names("omni-hex")}
 
 
 # --- the paper's mission (Section 4) ---------------------------------------------------------
@@ -257,8 +259,9 @@ def test_step_is_pure():
 
 def test_controller_rejects_what_it_cannot_fly():
     route = build_route((0.0, 0.0, 0.0), [Waypoint((0.0, 0.0, -1.0))])
-    with pytest.raises(ValueError):
-        OmniController("path", PARAMS, route)
+    # Names are the registry's to check (hexlink.controllers), the law keeps no table.
+    with pytest.raises(UserError, match="flies the planar-hex airframe"):
+        make_controller(PARAMS, "path", (0.0, 0.0, 0.0), [Waypoint((0.0, 0.0, -1.0))], 0.004)
     with pytest.raises(ValueError):
         OmniController("lyapunov", PARAMS, route, timed_s=0.0)
     controller = OmniController("lyapunov", PARAMS, route)
@@ -418,7 +421,6 @@ def test_plot_angles_are_the_papers_euler_123():
 def test_a_stiffer_vertical_gain_set_as_parameters_climbs_faster():
     """LYA_K1_POS_D = 4, LYA_K2_VEL_D = 4: the vertical loop's poles move from -1 (double)
     to -2 (double), so the 2 % settling time of a climb halves (5.8 s -> 2.9 s)."""
-    from hexlink.companion import make_controller
     from hexlink.params import Params
 
     waypoints = [Waypoint((0.0, 0.0, -5.0), hold_s=10.0, command=MAV_CMD_NAV_WAYPOINT)]  # hold: settle

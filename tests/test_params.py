@@ -9,11 +9,11 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink.airframe import OmniHexParams
-from hexlink.companion import make_controller, with_params
 from hexlink.control.backstepping import LocomotionGains
 from hexlink.control.lyapunov import LyapunovGains
 from hexlink.control.path import PathGains
 from hexlink.control.trajectory import LelkovGains
+from hexlink.controllers import make_controller, with_params
 from hexlink.params import PARAM_SPECS, Params, float32
 
 REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32

@@ -48,14 +48,12 @@ from hexlink.state import VehicleState
 
 __all__ = [
     "DEFAULT_ATTITUDE_TOLERANCE_RAD",
-    "OMNI_CONTROLLERS",
     "OmniController",
     "OmniMemory",
     "OmniStepInfo",
     "min_jerk",
 ]
 
-OMNI_CONTROLLERS = ("lyapunov", "lyapunov-di")
 DEFAULT_ATTITUDE_TOLERANCE_RAD = math.radians(2.0)
 
 _ZERO3: Vec3 = (0.0, 0.0, 0.0)
@@ -164,7 +162,8 @@ class OmniController:
 
     Attributes
     ----------
-    name : ``lyapunov`` (eq. 29) or ``lyapunov-di`` (eq. 29 plus a disturbance estimate)
+    name : ``lyapunov`` (eq. 29) or ``lyapunov-di`` (eq. 29 plus a disturbance estimate); the
+        registry (:mod:`hexlink.controllers`) lists and checks the names, this law only reads them
     model : what the controller believes about the airframe; the plant may differ
     route : vertex 0 = start, then one vertex per mission item (positions, yaw, radius, hold)
     roll_pitch_rad : (roll, pitch) in rad per route vertex, ZYX like the items' p2/p3;
@@ -188,8 +187,6 @@ class OmniController:
     smoothing_s: float | None = None
 
     def __post_init__(self) -> None:
-        if self.name not in OMNI_CONTROLLERS:
-            raise ValueError(f"unknown omni controller {self.name!r}")
         if self.timed_s is not None and not (math.isfinite(self.timed_s) and self.timed_s > 0.0):
             raise ValueError("timed_s must be a positive number of seconds")
         if self.smoothing_s is not None and not (math.isfinite(self.smoothing_s) and self.smoothing_s > 0.0):

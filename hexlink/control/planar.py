@@ -28,9 +28,7 @@ from hexlink.control.route import Route
 from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 
-__all__ = ["PLANAR_CONTROLLERS", "PlanarController", "PlanarMemory", "PlanarStepInfo"]
-
-PLANAR_CONTROLLERS = ("lelkov", "path")
+__all__ = ["PlanarController", "PlanarMemory", "PlanarStepInfo"]
 
 
 class PlanarMemory(NamedTuple):
@@ -55,6 +53,8 @@ class PlanarController:
     """A pure controller: ``step(state, memory) -> (thrusts_n, memory, info)``.
 
     ``model`` is what the controller believes about the airframe; the plant may differ.
+    ``name`` is ``lelkov`` or ``path`` (the guidance loop); the registry
+    (:mod:`hexlink.controllers`) lists and checks the names, this law only reads them.
     """
 
     name: str
@@ -70,8 +70,6 @@ class PlanarController:
     _constants: LocomotionConstants = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.name not in PLANAR_CONTROLLERS:
-            raise ValueError(f"unknown planar controller {self.name!r}")
         plan = path_loop.make_path_plan(self.route, self.path_gains, self.locomotion_gains)
         object.__setattr__(self, "_path_plan", plan)
         object.__setattr__(self, "_mixer_rows", mixer_matrix(self.model))

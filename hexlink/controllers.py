@@ -1,0 +1,158 @@
+"""The controller registry: which control laws fly which airframe, and how one is built.
+
+This is the one place controller names are listed (:data:`CONTROLLERS`): ``hexsim run``,
+``hexlink companion``, ``hexlink sitl``, replay and the bench all check and build through
+it, and the control laws (:mod:`hexlink.control`) keep no table of their own.
+
+* planar-hex (seed 000): ``lelkov`` (the paper's trajectory loop) and ``path`` (ours, the
+  default), both :class:`~hexlink.control.planar.PlanarController`;
+* omni-hex (seed 001): ``lyapunov`` (eq. 29, the default) and ``lyapunov-di`` (with a
+  disturbance estimate), both :class:`~hexlink.control.omni.OmniController`.
+
+A controller is a pure object: ``initial_memory(state)`` and
+``step(state, memory) -> (thrusts_n, memory, info)``. :func:`control_step` is the one
+definition of a step of a flight plan that the companion core, the golden-log recorder and
+the launcher's trace share.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, NamedTuple
+
+from hexlink.airframe import Airframe, OmniHexParams
+from hexlink.control.planar import PlanarController
+from hexlink.control.route import build_route
+from hexlink.errors import UserError
+from hexlink.flight_plan import FlightPlan, FlightProgress, PlanKind, Waypoint
+from hexlink.state import VehicleState
+
+if TYPE_CHECKING:
+    from hexlink.params import Params
+
+__all__ = [
+    "CONTROLLERS",
+    "AirframeControllers",
+    "ControlStep",
+    "check_controller",
+    "control_step",
+    "controller_names",
+    "default_controller",
+    "make_controller",
+    "planar_gains",
+    "with_params",
+]
+
+
+class AirframeControllers(NamedTuple):
+    """The control laws of one airframe kind: their names (in the order messages list them)
+    and the one flown when none is named."""
+
+    names: tuple[str, ...]
+    default: str
+
+
+CONTROLLERS: dict[str, AirframeControllers] = {
+    "planar-hex": AirframeControllers(("lelkov", "path"), "path"),
+    "omni-hex": AirframeControllers(("lyapunov", "lyapunov-di"), "lyapunov"),
+}
+
+
+def _kind(airframe: Airframe | str) -> str:
+    return airframe if isinstance(airframe, str) else airframe.kind
+
+
+def controller_names(airframe: Airframe | str) -> tuple[str, ...]:
+    """The controllers that fly ``airframe`` (an airframe or its kind)."""
+    return CONTROLLERS[_kind(airframe)].names
+
+
+def default_controller(airframe: Airframe | str) -> str:
+    """The controller flown on ``airframe`` (an airframe or its kind) when none is named."""
+    return CONTROLLERS[_kind(airframe)].default
+
+
+def check_controller(airframe: Airframe | str, name: str) -> None:
+    """Raise :class:`UserError` (one sentence) unless ``name`` flies ``airframe`` (an
+    airframe or its kind); a controller of the other airframe is named as such."""
+    kind = _kind(airframe)
+    allowed = CONTROLLERS[kind].names
+    if name in allowed:
+        return
+    for other, controllers in CONTROLLERS.items():
+        if other != kind and name in controllers.names:
+            raise UserError(f"controller {name!r} flies the {other} airframe, not {kind}; "
+                            f"choose {' or '.join(allowed)}")
+    raise UserError(f"unknown controller {name!r} for the {kind} airframe; choose {' or '.join(allowed)}")
+
+
+def _omni_module():
+    # Imported on use: planar flights (and their replay) never load the omni laws.
+    try:
+        from hexlink.control import omni
+    except ImportError:
+        raise UserError("the omni-hex controllers are not available: hexlink.control.omni "
+                        "(OmniController) is missing from this installation") from None
+    return omni
+
+
+def planar_gains(params: Params) -> dict:
+    """PlanarController's gain fields as ``params`` has them (keyword arguments)."""
+    return {"locomotion_gains": params.locomotion_gains(), "lelkov_gains": params.lelkov_gains(),
+            "path_gains": params.path_gains()}
+
+
+def make_controller(airframe: Airframe, name: str, start_ned_m: Sequence[float],
+                    waypoints: Sequence[Waypoint], control_period_s: float,
+                    params: Params | None = None):
+    """The controller ``name`` that flies ``waypoints`` from ``start_ned_m`` (NED, m) at one
+    step per ``control_period_s`` (s), with the gains of ``params`` (the defaults if None).
+
+    Raises :class:`UserError` if ``name`` does not fly ``airframe``.
+    """
+    check_controller(airframe, name)
+    if isinstance(airframe, OmniHexParams):
+        omni = _omni_module()
+        gains = {"gains": params.lyapunov_gains()} if params is not None else {}
+        return omni.OmniController.from_waypoints(name, airframe, waypoints, start_ned_m,
+                                                  control_period_s=control_period_s, **gains)
+    gains = planar_gains(params) if params is not None else {}
+    return PlanarController(name, airframe, build_route(start_ned_m, waypoints), control_period_s, **gains)
+
+
+def with_params(controller, params: Params):
+    """``controller`` with the gains of ``params``, same route (memory stays valid).
+
+    ``dataclasses.replace`` builds a new controller: a PlanarController's ``__post_init__``
+    derives the path plan and locomotion constants from the new gains; an omni controller
+    takes eq. 29's (its memory, the disturbance estimate included, carries over).
+    """
+    if isinstance(controller, PlanarController):
+        return dataclasses.replace(controller, **planar_gains(params))
+    if isinstance(controller, _omni_module().OmniController):
+        return dataclasses.replace(controller, gains=params.lyapunov_gains())
+    return controller
+
+
+class ControlStep(NamedTuple):
+    """One control step of a plan (:func:`control_step`)."""
+
+    thrusts_n: list[float]
+    memory: object
+    info: object
+    progress: FlightProgress | None
+    flying: bool
+
+
+def control_step(controller, memory, plan: FlightPlan, state: VehicleState) -> ControlStep:
+    """Run the controller on ``state`` if ``plan`` flies (armed, not idle), else zero thrust.
+
+    The one definition of a step that the companion core and the launcher's trace share.
+    """
+    if not (plan.armed and plan.kind != PlanKind.IDLE and controller is not None):
+        return ControlStep([0.0] * 6, memory, None, None, False)
+    thrusts, memory, info = controller.step(state, memory)
+    done = bool(info.done)
+    reached = len(plan.waypoints) if done else max(0, info.target_index - 1)
+    return ControlStep(thrusts, memory, info, FlightProgress(plan.epoch, reached, done), True)

@@ -1,0 +1,142 @@
+"""The plant link's codec, the companion's side: what it reads and writes to the plant.
+
+The plant (``sim/plant.py``, or another simulator speaking PX4's HIL messages) sends one
+datagram per state, ODOMETRY then HIL_STATE_QUATERNION; the companion answers each new
+state with one HIL_ACTUATOR_CONTROLS stamped with the state's ``time_usec``, and sends a
+HEARTBEAT at 1 Hz so that the plant knows where to send (MAVLINK.md "Plant link").
+
+* :func:`state_from_odometry`: ODOMETRY (wire order, :data:`ODOMETRY_LAYOUT`) -> the
+  :class:`~hexlink.state.VehicleState` every controller reads;
+* :func:`normalized_controls`: motor thrusts (N) -> ``controls[0..5]`` (thrust / thrust_max,
+  in the plant's range); :func:`wire_controls` the same rounded to float32, as MAVLink
+  carries them (what replay compares with the log);
+* :func:`pack_controls`, :func:`pack_plant_heartbeat`: the companion's two messages, packed
+  with a pymavlink ``MAVLink`` object's identity and sequence number (the loop passes its
+  endpoint's, the golden-log recorder a bare one).
+
+Pure functions, no sockets (:mod:`hexlink.wire` frames and packs): the companion core and
+``hexlink replay`` share them, so a replayed step reads the state and writes the controls
+by the very lines the flight did.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Sequence
+
+from hexlink.airframe import Airframe
+from hexlink.state import VehicleState
+from hexlink.wire import MessageLayout, mavlink
+
+__all__ = [
+    "CONTROLS_LAYOUT",
+    "MOTORS",
+    "ODOMETRY_ID",
+    "ODOMETRY_LAYOUT",
+    "normalized_controls",
+    "odometry_reset_counter",
+    "odometry_time_us",
+    "pack_controls",
+    "pack_plant_heartbeat",
+    "state_from_odometry",
+    "wire_controls",
+]
+
+MOTORS = 6
+ODOMETRY_ID: int = mavlink.MAVLINK_MSG_ID_ODOMETRY
+ODOMETRY_LAYOUT = MessageLayout(mavlink.MAVLink_odometry_message)
+CONTROLS_LAYOUT = MessageLayout(mavlink.MAVLink_hil_actuator_controls_message)
+_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+_LOCKSTEP = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+_BODY_FRD = mavlink.MAV_FRAME_BODY_FRD
+_ZERO_CONTROLS = (0.0,) * 16
+_F32 = struct.Struct("<f")
+# ODOMETRY in wire order: time_usec, x, y, z, q[4], vx, vy, vz, p, q, r, covariances[42],
+# frame_id, child_frame_id, reset_counter, estimator_type, quality.
+_TIME_USEC = 0
+_CHILD_FRAME_ID = 57
+_RESET_COUNTER = 58
+
+
+def odometry_time_us(fields: tuple) -> int:
+    """ODOMETRY's ``time_usec`` (plant time, us) from its wire-order fields."""
+    return fields[_TIME_USEC]
+
+
+def odometry_reset_counter(fields: tuple) -> int:
+    """ODOMETRY's ``reset_counter`` (a change means a new plant) from its wire-order fields."""
+    return fields[_RESET_COUNTER]
+
+
+def state_from_odometry(fields: tuple) -> VehicleState | None:
+    """ODOMETRY in wire order (:data:`ODOMETRY_LAYOUT`) -> VehicleState, or None if a value
+    is not finite.
+
+    Velocity is read in ``child_frame_id``: NED as the plant sends it; MAV_FRAME_BODY_FRD
+    (what other simulators send) is rotated to NED.
+    """
+    values = fields[1:14]
+    if not all(map(math.isfinite, values)):
+        return None
+    q = fields[4:8]
+    velocity = fields[8:11]
+    if fields[_CHILD_FRAME_ID] == _BODY_FRD:
+        velocity = _rotate(q, velocity)
+    return VehicleState(fields[0] / 1e6, fields[1:4], velocity, q, fields[11:14])
+
+
+def _rotate(q, v):
+    w, x, y, z = q
+    cx = 2.0 * (y * v[2] - z * v[1])
+    cy = 2.0 * (z * v[0] - x * v[2])
+    cz = 2.0 * (x * v[1] - y * v[0])
+    return (v[0] + w * cx + y * cz - z * cy, v[1] + w * cy + z * cx - x * cz, v[2] + w * cz + x * cy - y * cx)
+
+
+def normalized_controls(thrusts_n: Sequence[float], airframe: Airframe) -> list[float]:
+    """HIL_ACTUATOR_CONTROLS ``controls[0..5]``: thrust / thrust_max per motor, within the
+    plant's range [thrust_min / thrust_max, 1]; NaN becomes 0."""
+    k = airframe.thrust_max_n
+    lo = airframe.thrust_min_n / k
+    out = []
+    for t in thrusts_n:
+        c = t / k
+        out.append(c if lo <= c <= 1.0 else (1.0 if c > 1.0 else lo if c < lo else 0.0))
+    return out
+
+
+def _float32(value: float) -> float:
+    return _F32.unpack(_F32.pack(value))[0]
+
+
+def wire_controls(thrusts_n: Sequence[float], airframe: Airframe) -> list[float]:
+    """``controls[0..5]`` exactly as they arrive: :func:`normalized_controls` rounded to
+    float32, as MAVLink carries them."""
+    return [_float32(c) for c in normalized_controls(thrusts_n, airframe)]
+
+
+def pack_controls(mav, time_us: int, thrusts_n: Sequence[float], airframe: Airframe,
+                  flying: bool) -> bytes:
+    """The answer to the state of ``time_us``: HIL_ACTUATOR_CONTROLS with ``controls[0..5]``
+    from ``thrusts_n`` (N) and mode ARMED while ``flying``, else all zeros and mode 0.
+
+    ``flags`` bit 0 (lockstep) is always set: the companion answers every state it is
+    given, which is all lockstep asks of it; the plant decides the mode. Packed with
+    ``mav``'s identity and next sequence number (``mav.seq`` moves on).
+    """
+    controls = normalized_controls(thrusts_n, airframe) + list(_ZERO_CONTROLS[:10]) if flying else _ZERO_CONTROLS
+    data = CONTROLS_LAYOUT.pack(mav.seq, mav.srcSystem, mav.srcComponent, time_us, _LOCKSTEP,
+                                *controls, _ARMED if flying else 0)
+    mav.seq = (mav.seq + 1) & 0xFF
+    return data
+
+
+def pack_plant_heartbeat(mav) -> bytes:
+    """The companion's HEARTBEAT to the plant (a hexarotor, PX4-like, active), packed with
+    ``mav``'s identity and next sequence number."""
+    msg = mav.heartbeat_encode(mavlink.MAV_TYPE_HEXAROTOR, mavlink.MAV_AUTOPILOT_PX4,
+                               mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, mavlink.MAV_STATE_ACTIVE)
+    data = msg.pack(mav)
+    mav.seq = (mav.seq + 1) & 0xFF
+    return data
