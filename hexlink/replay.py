@@ -6,21 +6,22 @@ airframe, control law, rate and gains were flown, and its plan markers say what 
 controller was rebuilt from. The replay then does what the companion did, in file order:
 
 * every ODOMETRY becomes a :class:`~hexlink.state.VehicleState` by the companion's own
-  conversion (:func:`hexlink.companion.state_from_odometry` over the wire-order fields);
+  conversion (:func:`hexlink.plant_link.state_from_odometry` over the wire-order fields);
 * every HIL_ACTUATOR_CONTROLS answering a new state time is one controller step on that
   state, after the markers logged since the previous step are applied: a plan marker
-  rebuilds the controller (:func:`hexlink.companion.make_controller`, with the gains in
+  rebuilds the controller (:func:`hexlink.controllers.make_controller`, with the gains in
   force) and its memory; a gains marker swaps the gains, keeping route and memory
-  (:func:`hexlink.companion.with_params`). A re-sent state's re-sent answer (same
+  (:func:`hexlink.controllers.with_params`). A re-sent state's re-sent answer (same
   ``time_usec``) is not a step;
 * the step's thrusts are normalised as the companion sends them (thrust / thrust_max,
-  clipped to the plant's range, NaN -> 0, rounded to float32) and compared with the
+  clipped to the plant's range, NaN -> 0, rounded to float32:
+  :func:`hexlink.plant_link.wire_controls`) and compared with the
   recorded ``controls[0..5]``; without a controller (before the first plan, disarmed,
   idle) the expected controls are zeros.
 
 Usage from a test::
 
-    from hexlink.tlog import replay
+    from hexlink.replay import replay
     r = replay("flight.tlog")
     assert r.max_abs_control_diff < 1e-6
 """
@@ -30,16 +31,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import struct
 import sys
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from hexlink.airframe import Airframe, AirframeError, load_airframe
-from hexlink.companion import make_controller, state_from_odometry, with_params
+from hexlink.controllers import make_controller, with_params
 from hexlink.errors import UserError
-from hexlink.link import MessageLayout, mavlink
 from hexlink.log_preamble import (
     GainsMarker,
     LogDecoder,
@@ -48,6 +46,7 @@ from hexlink.log_preamble import (
     PreambleEnd,
     parse_preamble,
 )
+from hexlink.plant_link import MOTORS, ODOMETRY_LAYOUT, state_from_odometry, wire_controls
 from hexlink.state import VehicleState
 from hexlink.tlog import LogRecord, TlogError, read_tlog
 
@@ -57,15 +56,11 @@ __all__ = [
     "ReplayError",
     "ReplayResult",
     "add_arguments",
-    "normalized_controls",
     "replay",
     "run",
 ]
 
 DEFAULT_TOLERANCE = 1e-6
-_MOTORS = 6
-_ODOMETRY = MessageLayout(mavlink.MAVLink_odometry_message)
-_F32 = struct.Struct("<f")
 _PLANT_TYPES = ("ODOMETRY", "HIL_ACTUATOR_CONTROLS")
 
 
@@ -128,18 +123,6 @@ def _json_float(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def _float32(value: float) -> float:
-    return _F32.unpack(_F32.pack(value))[0]
-
-
-def normalized_controls(thrusts_n: Sequence[float], airframe: Airframe) -> list[float]:
-    """``controls[0..5]`` exactly as the companion puts them on the wire: its
-    :func:`hexlink.companion.normalized_controls`, rounded to float32 as MAVLink carries them."""
-    from hexlink.companion import normalized_controls as companion_controls
-
-    return [_float32(c) for c in companion_controls(thrusts_n, airframe)]
-
-
 # --------------------------------------------------------------------------------------
 # The replay
 
@@ -173,7 +156,7 @@ class _Replayer:
             self.pending += self.decoder.feed(msg)
 
     def _on_state(self, msg) -> None:
-        fields = _ODOMETRY.unpack(bytes(msg.get_msgbuf()))
+        fields = ODOMETRY_LAYOUT.unpack(bytes(msg.get_msgbuf()))
         state = state_from_odometry(fields)
         if state is not None:  # the companion neither steps nor answers a non-finite state
             self.state = (fields[0], state)
@@ -187,7 +170,7 @@ class _Replayer:
                               "plant state at that time before them; replay needs both")
         state = self.state[1]
         self._apply_markers(state)
-        self._compare(state, [float(c) for c in msg.controls[:_MOTORS]])
+        self._compare(state, [float(c) for c in msg.controls[:MOTORS]])
         self.answered_us = time_us
 
     # -- markers -------------------------------------------------------------------------
@@ -216,7 +199,7 @@ class _Replayer:
         return self._airframes[name]
 
     def _rebuild(self, marker: PlanMarker, state: VehicleState) -> None:
-        """What the companion's ``_rebuild`` did: a new route and memory, or no controller."""
+        """What the companion core's ``_rebuild`` did: a new route and memory, or no controller."""
         setup = marker.setup or self.setup
         if setup is None:
             raise ReplayError(f"{self.name} has a plan marker before its preamble")
@@ -228,7 +211,7 @@ class _Replayer:
             self.controller = make_controller(airframe, setup.controller, marker.start_ned_m,
                                               marker.waypoints, setup.control_period_s,
                                               setup.params)
-        except ValueError as exc:
+        except (ValueError, UserError) as exc:  # a bad route, or a controller this registry lacks
             raise ReplayError(f"{self.name}: the controller of plan epoch {marker.epoch} cannot be "
                               f"rebuilt: {exc}") from None
         self.memory = self.controller.initial_memory(state)
@@ -237,13 +220,13 @@ class _Replayer:
 
     def _compare(self, state: VehicleState, recorded: list[float]) -> None:
         if self.controller is None:
-            replayed = [0.0] * _MOTORS
+            replayed = [0.0] * MOTORS
         else:
             thrusts, self.memory, _ = self.controller.step(state, self.memory)
-            replayed = normalized_controls(thrusts, self.airframe)
+            replayed = wire_controls(thrusts, self.airframe)
         self.steps += 1
         diffs = [abs(r - p) if math.isfinite(r) else math.inf for r, p in zip(recorded, replayed)]
-        worst = max(range(_MOTORS), key=diffs.__getitem__)
+        worst = max(range(MOTORS), key=diffs.__getitem__)
         self.max_diff = max(self.max_diff, diffs[worst])
         if self.divergence is None and diffs[worst] > self.tolerance:
             self.divergence = Divergence(state.time_s, worst + 1, recorded[worst], replayed[worst])

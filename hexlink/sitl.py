@@ -39,26 +39,24 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from hexlink.airframe import Airframe, OmniHexParams
+from hexlink.airframe import Airframe, OmniHexParams, load_airframe
 from hexlink.cli_support import (
     add_flight_output_arguments,
     clear_progress,
     console_command,
     show_progress,
 )
-from hexlink.companion import (
-    Companion,
-    StepRecord,
-    check_controller,
-    default_controller,
+from hexlink.companion.core import StepRecord, make_vehicle
+from hexlink.companion.loop import (
+    CompanionLoop,
     freeze_startup_objects,
-    load_airframe_or_fail,
-    make_vehicle,
     open_gcs_link,
     open_plant_link,
 )
+from hexlink.companion.mission_start import MissionStarter
 from hexlink.control.omni import DEFAULT_ATTITUDE_TOLERANCE_RAD
 from hexlink.control.route import build_route
+from hexlink.controllers import check_controller, default_controller
 from hexlink.errors import UserError
 from hexlink.flight_plan import PlanKind, VehicleProtocol, Waypoint
 from hexlink.link import DEFAULT_HOST, GCS_PORT
@@ -210,7 +208,7 @@ class _MissionRun:
         self.vehicle = vehicle
         self.mission = mission
         self.flight = flight
-        vehicle.load_mission(mission)
+        self.starter = MissionStarter(vehicle, mission)
 
     def on_state(self, state: VehicleState, now_s: float) -> None:
         f = self.flight
@@ -219,11 +217,9 @@ class _MissionRun:
         if f.wall0 is None:
             f.wall0 = time.perf_counter()
         if not f.started:
-            # The vehicle arms only with a valid state: let it see this one first, so that the
-            # mission starts at this very state (t = 0, as in-process) and not a period later.
-            self.vehicle.observe(state, [0.0] * 6, None, now_s)
-            f.refusal = self.vehicle.arm(now_s) or self.vehicle.start_mission(now_s)
-            f.started = f.refusal is None
+            self.starter(state, now_s)  # at this very state (t = 0, as in-process)
+            f.refusal = self.starter.refusal
+            f.started = self.starter.started
             if not f.started and state.time_s > _START_WITHIN_S:
                 f.refused = True
                 self._stop_clock()
@@ -304,13 +300,14 @@ def fly_sitl(
     with contextlib.ExitStack() as stack:
         gcs, plant_link, log, plant = _open_pair(stack, airframe_name, options)
         address = plant.start()
-        companion = Companion(vehicle, airframe, controller, airframe_name=airframe_name, plant_link=plant_link, plant_address=address,
-                              gcs_link=gcs, log=log, on_state=hooks.on_state, on_step=hooks.on_step)
-        _fly(companion, plant, flight, should_stop)
+        loop = CompanionLoop.build(vehicle, airframe, controller, airframe_name=airframe_name,
+                                   plant_link=plant_link, plant_address=address, gcs_link=gcs, log=log,
+                                   on_state=hooks.on_state, on_step=hooks.on_step)
+        _fly(loop, plant, flight, should_stop)
         status = plant.stop()
         link = {"plant_link_bad_packets": plant_link.counters.bad_packets,
                 "gcs_link_bad_packets": gcs.counters.bad_packets,
-                "states_received": companion.states_received}
+                "states_received": loop.core.states_received}
     return SitlRun(_result(flight), status, link)
 
 
@@ -363,23 +360,24 @@ def _waypoints(mission: Mission, omni: bool, params: Params) -> tuple[Waypoint, 
                          minimum_waypoints=1 if omni else 2)
 
 
-def _fly(companion: Companion, plant: PlantProcess, flight: _Flight, should_stop: Callable[[], bool]) -> None:
+def _fly(loop: CompanionLoop, plant: PlantProcess, flight: _Flight, should_stop: Callable[[], bool]) -> None:
     """Run the companion until the flight ends; the plant dying or going silent ends it too."""
     freeze_startup_objects()
+    core = loop.core
     first_deadline = time.monotonic() + _PLANT_START_S
     silent_since: float | None = None
     while not flight.finished:
         if should_stop():
             raise KeyboardInterrupt
-        companion.run_once(0.05)
-        if not companion.plant_silent:
+        loop.run_once(0.05)
+        if not core.plant_silent:
             silent_since = None
             continue
         now = time.monotonic()
         status = plant.exit_status()
         if status is not None:
             raise SitlError(f"the plant process ended unexpectedly (exit status {status})")
-        if companion.states_received == 0:
+        if core.states_received == 0:
             if now > first_deadline:
                 raise SitlError(f"the plant did not send a state within {_PLANT_START_S:.0f} s")
             continue
@@ -402,15 +400,15 @@ def serve_sitl(airframe: Airframe, airframe_name: str, controller: str | None, o
     with contextlib.ExitStack() as stack:
         gcs, plant_link, log, plant = _open_pair(stack, airframe_name, options)
         address = plant.start()
-        companion = Companion(vehicle, airframe, controller, airframe_name=airframe_name, plant_link=plant_link, plant_address=address,
-                              gcs_link=gcs, log=log)
+        loop = CompanionLoop.build(vehicle, airframe, controller, airframe_name=airframe_name,
+                                   plant_link=plant_link, plant_address=address, gcs_link=gcs, log=log)
         freeze_startup_objects()
         host, port = gcs.address
         signed = ", signed" if options.signing_key is not None else ""
         print(f"hexlink sitl: {airframe.kind} with {controller}, plant at {address[0]}:{address[1]}, "
               f"ground stations on {host}:{port}{signed} (Ctrl-C to stop)", file=sys.stderr, flush=True)
         while not should_stop():
-            companion.run_once(0.05)
+            loop.run_once(0.05)
             status = plant.exit_status()
             if status is not None:
                 raise SitlError(f"the plant process ended unexpectedly (exit status {status})")
@@ -471,7 +469,7 @@ def _options(args: argparse.Namespace, airframe: Airframe) -> SitlOptions:
 
 
 def run(args: argparse.Namespace) -> int:
-    airframe = load_airframe_or_fail(args.airframe)
+    airframe = load_airframe(args.airframe)
     options = _options(args, airframe)
     stop = {"now": False}
 

@@ -52,13 +52,7 @@ import numpy as np
 
 from hexlink.airframe import Airframe, OmniHexParams, load_airframe
 from hexlink.cli_support import console_command
-from hexlink.companion import (
-    control_step,
-    make_controller,
-    normalized_controls,
-    state_from_odometry,
-    with_params,
-)
+from hexlink.controllers import control_step, make_controller, with_params
 from hexlink.flight_plan import FlightPlan, PlanKind
 from hexlink.geometry import ned_to_geodetic
 from hexlink.link import MessageLayout, Packet, frame_size, mavlink
@@ -73,6 +67,7 @@ from hexlink.mission.items import (
     MissionItem,
 )
 from hexlink.params import Params
+from hexlink.plant_link import normalized_controls, state_from_odometry
 from hexlink.state import VehicleState
 from hexlink.tlog import TlogWriter
 from hexlink.vehicle import Vehicle

@@ -38,9 +38,10 @@ from hexlink.log_preamble import (
 )
 from hexlink.mission.items import MAV_CMD_WAYPOINT_USER_1
 from hexlink.params import Params
-from hexlink.replay import ReplayError, normalized_controls
+from hexlink.plant_link import wire_controls
+from hexlink.replay import ReplayError, replay
 from hexlink.report import make_report
-from hexlink.tlog import TlogError, TlogWriter, read_tlog, replay
+from hexlink.tlog import TlogError, TlogWriter, read_tlog
 
 SHARED_TLOGS = Path(__file__).resolve().parents[2] / "shared" / "tlogs"
 SHARED_LOGS = sorted(p.name for p in SHARED_TLOGS.glob("*.tlog")) if SHARED_TLOGS.is_dir() else []
@@ -285,9 +286,9 @@ def test_plan_marker_round_trip_is_exact():
 def test_normalized_controls_match_the_plant_range():
     from hexlink.airframe import OmniHexParams, PlanarHexParams
 
-    assert normalized_controls([12.5, 30.0, -1.0, math.nan, 0.0, 25.0], PlanarHexParams()) == \
+    assert wire_controls([12.5, 30.0, -1.0, math.nan, 0.0, 25.0], PlanarHexParams()) == \
         [0.5, 1.0, 0.0, 0.0, 0.0, 1.0]
-    assert normalized_controls([-7.0, -3.0], OmniHexParams()) == [-1.0, -0.5]
+    assert wire_controls([-7.0, -3.0], OmniHexParams()) == [-1.0, -0.5]
 
 
 # -- what replay refuses -----------------------------------------------------------------------

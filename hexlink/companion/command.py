@@ -1,0 +1,101 @@
+"""``hexlink companion``: the companion process on its sockets (plant link, GCS link, log).
+
+Builds the vehicle, the core (:mod:`hexlink.companion.core`) and the socket loop
+(:mod:`hexlink.companion.loop`), and with ``--mission`` the mission starter
+(:mod:`hexlink.companion.mission_start`); runs until Ctrl-C or SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import signal
+import sys
+
+from hexlink.airframe import OmniHexParams, load_airframe
+from hexlink.companion.core import make_vehicle
+from hexlink.companion.loop import CompanionLoop, open_gcs_link, open_plant_link
+from hexlink.companion.mission_start import MissionStarter
+from hexlink.controllers import check_controller, default_controller
+from hexlink.link import DEFAULT_HOST, GCS_PORT, PLANT_PORT, parse_address
+from hexlink.navigation import mission_to_waypoints
+from hexlink.tlog import TlogWriter
+
+__all__ = ["add_arguments", "run"]
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--plant", default=f"{DEFAULT_HOST}:{PLANT_PORT}", metavar="HOST:PORT",
+                        help="where the plant listens (default: %(default)s)")
+    parser.add_argument("--gcs-port", type=int, default=GCS_PORT, metavar="N",
+                        help="UDP port for ground stations on 127.0.0.1 (default: %(default)s)")
+    parser.add_argument("--airframe", default="planar-hex",
+                        help="planar-hex, omni-hex or a path to an airframe .toml (default: %(default)s)")
+    parser.add_argument("--controller", default=None,
+                        help="lelkov or path (planar-hex; default path), lyapunov or lyapunov-di "
+                             "(omni-hex; default lyapunov)")
+    parser.add_argument("--gcs-bind", default=DEFAULT_HOST, metavar="HOST",
+                        help="address the GCS port listens on (default: %(default)s; 0.0.0.0 for "
+                             "ground stations on other machines)")
+    parser.add_argument("--signing-key", metavar="FILE",
+                        help="MAVLink 2 signing: a file holding the passphrase (key = its SHA-256, as "
+                             "MAVProxy's); everything sent is signed, unsigned changing messages are refused")
+    parser.add_argument("--log", metavar="FILE.tlog", help="record both links to FILE.tlog")
+    parser.add_argument("--mission", metavar="FILE",
+                        help="fly FILE (.plan or QGC WPL 110) as soon as the plant answers, "
+                             "without a ground station")
+
+
+def run(args: argparse.Namespace) -> int:
+    airframe = load_airframe(args.airframe)
+    controller = args.controller or default_controller(airframe)
+    check_controller(airframe, controller)
+    plant_address = parse_address(args.plant)
+    mission = None
+    if args.mission:
+        from hexlink.mission.files import load_mission
+
+        mission = load_mission(args.mission)
+        # Refused here in one sentence, not at the first state: the vehicle checks it again.
+        mission_to_waypoints(mission, attitude_items=isinstance(airframe, OmniHexParams))
+    stop = {"now": False}
+
+    def on_signal(signum, frame) -> None:
+        stop["now"] = True
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with contextlib.ExitStack() as stack:
+            key = None
+            if args.signing_key:
+                from hexlink.signing import load_signing_key
+
+                key = load_signing_key(args.signing_key)
+            gcs = stack.enter_context(open_gcs_link(args.gcs_port, key, args.gcs_bind))
+            plant = stack.enter_context(open_plant_link())
+            # Opened once both ports are ours: a port in use leaves no empty log behind.
+            log = stack.enter_context(TlogWriter(args.log)) if args.log else None
+            vehicle = make_vehicle(airframe, None if mission is None else mission.home,
+                                   require_signing=key is not None)
+            starter = None
+            if mission is not None:
+                starter = MissionStarter(vehicle, mission, on_refusal=lambda reason: _stderr(
+                    f"hexlink companion: the vehicle refused the mission: {reason}"))
+            loop = CompanionLoop.build(vehicle, airframe, controller, airframe_name=args.airframe,
+                                       plant_link=plant, plant_address=plant_address, gcs_link=gcs,
+                                       log=log, on_state=starter)
+            host, port = plant_address
+            _stderr(f"hexlink companion: {airframe.kind} with {controller}, plant {host}:{port}, "
+                    f"ground stations on {gcs.address[0]}:{gcs.address[1]} (Ctrl-C to stop)")
+            loop.run(lambda: stop["now"])
+            _stderr(f"hexlink companion: stopped at t = {loop.core.now_s:.3f} s after "
+                    f"{loop.core.states_received} states; GCS link {gcs.counters.bad_packets} bad packets, "
+                    f"plant link {plant.counters.bad_packets} bad packets")
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return 0

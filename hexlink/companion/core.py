@@ -1,0 +1,510 @@
+"""The companion's core, sans-IO: plant states in, controls out, the vehicle, the ground stations.
+
+:class:`CompanionCore` wires them (DESIGN.md section 1) without owning a socket or a clock:
+every plant state (ODOMETRY) becomes a :class:`~hexlink.state.VehicleState`; the vehicle's
+:class:`~hexlink.flight_plan.FlightPlan` says what to fly; a new ``plan.epoch`` rebuilds the
+controller on a route from where the vehicle is through ``plan.waypoints``; the
+controller's thrusts go back to the plant as HIL_ACTUATOR_CONTROLS stamped with the state's
+``time_usec``; ``vehicle.observe`` hears the result and what it, ``handle`` and ``tick``
+return goes to the ground stations. It is driven by three calls, each returning what to
+send and where (:class:`Send`, as ``sim.plant.PlantServer.handle`` returns its datagrams):
+
+* :meth:`CompanionCore.on_plant` with the datagrams that came from the plant;
+* :meth:`CompanionCore.on_gcs` with one datagram's packets from a ground station;
+* :meth:`CompanionCore.tick` whenever the loop wakes (heartbeats, silence, vehicle timers).
+
+The socket loop (:mod:`hexlink.companion.loop`) and the golden-log recorder
+(``tests/make_golden_logs.py``, joined to ``sim.plant.PlantServer`` without sockets) are
+two drivers of the same core.
+
+Rules that matter
+-----------------
+* One answer per plant time: a re-sent state (same ``time_usec``) gets the very same
+  packet again, never a second controller step, so packet loss cannot change a lockstep
+  flight. ``flags`` bit 0 (lockstep) is always set (:func:`hexlink.plant_link.pack_controls`).
+* Backlog (real time): of the new states handed in one :meth:`~CompanionCore.on_plant`
+  call, only the last ``_MAX_BACKLOG`` are stepped (the controllers are fixed-rate: a state
+  skipped is a period they never see); the older ones are logged, not stepped.
+* Clock (DESIGN.md section 3): the companion's clock is the last plant time it saw. While
+  the plant is silent it runs on the wall clock (heartbeats and timeouts go on), and it
+  never goes back: when the plant returns, or restarts at t = 0, an offset keeps it
+  monotonic (zero in any uninterrupted run, where clock = plant time exactly).
+* Plant silence (no state for ``silence_s``, 0.3 s wall): the state is invalid, so
+  ``vehicle.observe(None, ...)`` is called (every 0.1 s while it lasts), one line goes to
+  ``say`` and a STATUSTEXT to the ground stations; the same again when states return. A
+  restarted plant (ODOMETRY's ``reset_counter`` changed, or its time went back) is
+  reported and the controller is rebuilt from where the vehicle now is.
+* The log (``log``, a :class:`~hexlink.tlog.TlogWriter` or anything with
+  ``write(data, time_us)``): both links, every packet in and out exactly as on the wire (a
+  re-sent state and its re-sent answer appear twice with the same ``time_usec``),
+  timestamped with the companion's clock in microseconds, i.e. plant time (the reader's
+  and the replay's clock, DESIGN.md section 8). The hexlink preamble
+  (:mod:`hexlink.log_preamble`) opens it and is written again whenever what it says
+  changed; a plan marker follows the state that caused each rebuild, a gains marker each
+  change of gains, both before the answer to that state (what replay rebuilds from).
+* Parameters take effect in flight: when ``vehicle.params.version`` changes, the
+  controller is rebuilt with the new gains (:func:`hexlink.controllers.with_params`) on
+  the same route and memory, so the flight goes on without a jolt. A plan is never rebuilt
+  for a parameter (a new route starts its reference from rest).
+
+Priorities
+----------
+The control step (the newest state in, the controls out) is :meth:`~CompanionCore.on_plant`
+alone, and its answer to the plant is always the first :class:`Send` it returns;
+ground-station work is :meth:`~CompanionCore.on_gcs`, which never steps the controller. A
+loop may therefore serve the plant first and give the ground stations a bounded budget per
+control period, pacing :data:`Link.GCS` sends as it likes.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from typing import NamedTuple, Protocol
+
+from hexlink.airframe import Airframe
+from hexlink.controllers import (
+    check_controller,
+    control_step,
+    default_controller,
+    make_controller,
+    with_params,
+)
+from hexlink.flight_plan import FlightPlan, FlightProgress, PlanKind, VehicleProtocol
+from hexlink.log_preamble import params_marker_messages, plan_marker_messages, preamble_messages
+from hexlink.params import Params
+from hexlink.plant_link import (
+    ODOMETRY_ID,
+    ODOMETRY_LAYOUT,
+    odometry_reset_counter,
+    odometry_time_us,
+    pack_controls,
+    pack_plant_heartbeat,
+    state_from_odometry,
+)
+from hexlink.state import VehicleState
+from hexlink.vehicle import Vehicle
+from hexlink.wire import Packet, mavlink, split_frames
+
+__all__ = ["CompanionCore", "Link", "LogSink", "Send", "StepRecord", "make_vehicle"]
+
+Address = tuple[str, int]
+
+_SILENT_OBSERVE_S = 0.1
+_MAX_BACKLOG = 5  # real time: states queued beyond this many are logged, not stepped
+_TICK_US = 20_000  # vehicle.tick at 50 Hz of companion clock
+_ZERO_THRUSTS = (0.0,) * 6
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+class Link(enum.Enum):
+    """Which link a :class:`Send` goes out on."""
+
+    PLANT = "plant"
+    GCS = "gcs"
+
+
+class Send(NamedTuple):
+    """One datagram to send: its bytes, where to, and on which link."""
+
+    data: bytes
+    address: Address
+    link: Link
+
+
+class LogSink(Protocol):
+    """What the core writes its log to (a :class:`hexlink.tlog.TlogWriter` is one):
+    ``write(data, time_us)`` with raw bytes or a pymavlink message, time in microseconds."""
+
+    def write(self, data, time_us: int) -> None: ...
+
+
+class StepRecord(NamedTuple):
+    """One control step as the companion took it (for the launcher's trace and tests)."""
+
+    state: VehicleState
+    thrusts_n: list[float]
+    info: object | None  # the controller's step info (None: motors off, no controller step)
+    progress: FlightProgress | None
+    plan: FlightPlan
+    controller: object | None
+
+
+def make_vehicle(airframe: Airframe, home: tuple[float, float, float] | None = None, *,
+                 require_signing: bool = False) -> Vehicle:
+    """The vehicle state machine for ``airframe``, landed at ``home`` (PX4's default if None).
+
+    ``require_signing``: refuse unsigned messages that would change anything (the GCS link
+    then has a signing key).
+    """
+    if home is None:
+        return Vehicle(airframe.kind, require_signing=require_signing)
+    return Vehicle(airframe.kind, tuple(home), require_signing=require_signing)
+
+
+class CompanionCore:
+    """The companion without sockets (see the module docstring for the rules).
+
+    Parameters
+    ----------
+    vehicle : a :class:`~hexlink.flight_plan.VehicleProtocol` (the state machine).
+    airframe : the controller's model of the airframe.
+    controller_name : one of :func:`hexlink.controllers.controller_names` for the airframe
+        (its default if None).
+    plant_address : where the plant listens (every :data:`Link.PLANT` send goes there).
+    plant_mav : pymavlink ``MAVLink`` whose identity and sequence number the plant-link
+        packets take (the loop passes its endpoint's); a fresh system 1, component 1 if None.
+    gcs_mav : the same for the GCS link (signing included), or None: no ground stations.
+    gcs_push_to : addresses every broadcast also goes to (QGroundControl's 14550).
+    log : a :class:`LogSink` for both links, or None.
+    control_period_s : s, the controller's fixed period (recorded in the preamble).
+    silence_s : s of wall time without a state before the plant is reported silent.
+    say : where the one-line reports go (stderr).
+    on_state : ``on_state(state, now_s)`` before each control step (the mission starter).
+    on_step : ``on_step(StepRecord)`` after each control step.
+    airframe_name : what the preamble names (a custom .toml airframe is recorded by kind).
+    start_wall_s : wall time the core starts at (s); the first call's if None.
+    """
+
+    def __init__(
+        self,
+        vehicle: VehicleProtocol,
+        airframe: Airframe,
+        controller_name: str | None = None,
+        *,
+        plant_address: Address,
+        plant_mav=None,
+        gcs_mav=None,
+        gcs_push_to: Iterable[Address] = (),
+        log: LogSink | None = None,
+        control_period_s: float = 0.004,
+        silence_s: float = 0.3,
+        say: Callable[[str], None] = _stderr,
+        on_state: Callable[[VehicleState, float], None] | None = None,
+        on_step: Callable[[StepRecord], None] | None = None,
+        airframe_name: str | None = None,
+        start_wall_s: float | None = None,
+    ):
+        self.vehicle = vehicle
+        self.airframe = airframe
+        # What the log's preamble names, so that replay can rebuild the controller. A
+        # custom .toml airframe is recorded by its kind (its numbers are not in the log).
+        self.airframe_name = airframe_name or airframe.kind
+        self.controller_name = controller_name or default_controller(airframe)
+        check_controller(airframe, self.controller_name)
+        self.plant_address: Address = tuple(plant_address)
+        self.plant_mav = plant_mav if plant_mav is not None else mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.gcs_mav = gcs_mav
+        self.gcs_push_to = tuple(tuple(a) for a in gcs_push_to)
+        self.gcs_peers: dict[tuple[int, int], Address] = {}  # (sysid, compid) -> last address
+        self.log = log
+        self.control_period_s = control_period_s
+        self.silence_s = silence_s
+        self.say = say
+        self.on_state = on_state
+        self.on_step = on_step
+        self._out: list[Send] = []
+        # Controller for the plan epoch it was built for.
+        self.controller = None
+        self._memory = None
+        self._built_epoch: int | None = None
+        self._params_version: int | None = None  # vehicle.params.version the gains are from
+        # Figures (the golden-log recorder's summary and tests read them).
+        self.states_received = 0
+        self.bad_states = 0
+        self.steps = 0  # controller steps: answers to distinct state times
+        self.resent_answers = 0
+        self.rebuilds = 0
+        self.gains_changes = 0
+        self.last_state: VehicleState | None = None
+        # Plant link.
+        self._answered_us = -1
+        self._answer: bytes | None = None
+        self._reset_counter: int | None = None  # ODOMETRY's: a change means a new plant
+        self._last_state_wall: float | None = None
+        self._silent = False
+        self._next_silent_observe = 0.0
+        self._next_plant_heartbeat = -math.inf
+        # Clock: integer microseconds, plant time + offset (see the module docstring).
+        self._now_us = 0
+        self._offset_us = 0
+        self._last_plant_us = 0
+        self._last_tick_us = -_TICK_US
+        self._started_wall = start_wall_s
+        self._said_waiting = False
+        self._preamble_key = None
+        self._write_preamble(force=True)  # a log stands on its own (DESIGN.md section 8)
+
+    # --- the three entry points ---------------------------------------------------------
+
+    def on_plant(self, datagrams: Iterable[bytes | Sequence[Packet]], now_wall_s: float) -> list[Send]:
+        """Everything that came from the plant since the last call, in order (each datagram
+        as its bytes or its packets); returns what to send. Each new state gets one control
+        step, up to the last ``_MAX_BACKLOG`` of them when far behind."""
+        self._start(now_wall_s)
+        batch: list[tuple[list[bytes], tuple | None]] = []
+        for datagram in datagrams:
+            packets = split_frames(datagram) if isinstance(datagram, (bytes, bytearray)) else datagram
+            fields = None
+            for packet in packets:
+                if packet.msgid == ODOMETRY_ID:
+                    fields = ODOMETRY_LAYOUT.unpack(packet.raw)
+            batch.append(([p.raw for p in packets], fields))
+        fresh = [i for i, (_, f) in enumerate(batch) if f is not None and odometry_time_us(f) != self._answered_us]
+        keep = set(fresh[-_MAX_BACKLOG:])
+        for i, (raws, fields) in enumerate(batch):
+            state = None if fields is None else state_from_odometry(fields)
+            if fields is not None and state is None:
+                self.bad_states += 1
+            if state is None:
+                self._log_all(raws)
+            elif odometry_time_us(fields) == self._answered_us:
+                self._on_resent_state(raws, now_wall_s)
+            elif i in keep:
+                self._on_state(odometry_time_us(fields), state, raws, odometry_reset_counter(fields), now_wall_s)
+            else:
+                self._log_all(raws)  # too far behind to be worth a step
+        return self._flush()
+
+    def on_gcs(self, packets: Sequence[Packet], address: Address, now_wall_s: float) -> list[Send]:
+        """One datagram's packets from the ground station at ``address``; returns the
+        answers. Every packet is logged; decoded ones (``msg`` not None) go to the vehicle."""
+        self._start(now_wall_s)
+        address = tuple(address)
+        for packet in packets:  # as the link remembers them: every packet of the datagram first
+            self.gcs_peers[(packet.sysid, packet.compid)] = address
+        for packet in packets:
+            self._log(packet.raw)
+            if packet.msg is not None:
+                self._reply(self.vehicle.handle(packet.msg, self.now_s), packet.sysid, address)
+        return self._flush()
+
+    def tick(self, now_wall_s: float) -> list[Send]:
+        """The timers at wall time ``now_wall_s`` (s): the plant heartbeat (1 Hz), plant
+        silence, the vehicle's 50 Hz tick; returns what to send."""
+        self._start(now_wall_s)
+        wall = now_wall_s
+        if wall >= self._next_plant_heartbeat:
+            self._next_plant_heartbeat = wall + 1.0
+            self._send_plant(pack_plant_heartbeat(self.plant_mav))
+        last = self._last_state_wall
+        if last is None and not self._said_waiting and wall - self._started_wall > self.silence_s:
+            self._said_waiting = True
+            host, port = self.plant_address
+            self.say(f"hexlink companion: waiting for the plant at {host}:{port} (no state yet)")
+        if last is not None and wall - last > self.silence_s:
+            self._clock_from_wall(wall)
+            if not self._silent:
+                self._silent = True
+                host, port = self.plant_address
+                self._report(f"no state from the plant at {host}:{port} for {self.silence_s:g} s: "
+                             "state invalid", mavlink.MAV_SEVERITY_WARNING)
+            if wall >= self._next_silent_observe:
+                self._next_silent_observe = wall + _SILENT_OBSERVE_S
+                self._to_gcs(self.vehicle.observe(None, list(_ZERO_THRUSTS), None, self.now_s))
+        if self._now_us - self._last_tick_us >= _TICK_US:
+            self._tick()
+        return self._flush()
+
+    @property
+    def next_timer_wall_s(self) -> float:
+        """Wall time (s) by which :meth:`tick` has something to send (the plant heartbeat)."""
+        return self._next_plant_heartbeat
+
+    @property
+    def plant_silent(self) -> bool:
+        """True while the plant has been silent for ``silence_s`` (or never spoke)."""
+        return self._silent or self._last_state_wall is None
+
+    # --- clock --------------------------------------------------------------------------
+
+    @property
+    def now_s(self) -> float:
+        """The companion's clock (plant time while the plant talks), seconds."""
+        return self._now_us / 1e6
+
+    def _start(self, wall: float) -> None:
+        if self._started_wall is None:
+            self._started_wall = wall
+
+    def _clock_from_plant(self, time_us: int) -> None:
+        now = time_us + self._offset_us
+        if now < self._now_us:  # the plant came back behind us (paused, restarted)
+            self._offset_us += self._now_us - now
+            now = self._now_us
+        self._now_us = now
+        self._last_plant_us = time_us
+
+    def _clock_from_wall(self, wall: float) -> None:
+        if self._last_state_wall is None:
+            return
+        now = self._last_plant_us + self._offset_us + int((wall - self._last_state_wall) * 1e6)
+        self._now_us = max(self._now_us, now)
+
+    # --- plant link ---------------------------------------------------------------------
+
+    def _heard_plant(self, time_s: float, wall: float) -> None:
+        self.states_received += 1
+        self._last_state_wall = wall
+        if self._silent:
+            self._silent = False
+            self._report(f"plant state is back at t = {time_s:.3f} s", mavlink.MAV_SEVERITY_INFO)
+
+    def _on_resent_state(self, raws: list[bytes], wall: float) -> None:
+        """A re-sent state (lockstep, the answer was lost or late): the same answer again."""
+        self._heard_plant(self._answered_us / 1e6, wall)
+        self._log_all(raws)
+        if self._answer is not None:
+            self.resent_answers += 1
+            self._send_plant(self._answer)
+
+    def _on_state(self, time_us: int, state: VehicleState, raws: list[bytes], reset_counter: int,
+                  wall: float) -> None:
+        self._heard_plant(state.time_s, wall)
+        restarted = self._reset_counter is not None and reset_counter != self._reset_counter
+        if restarted or time_us < self._answered_us:
+            self._report(f"the plant restarted (t = {state.time_s:.3f} s, was {self._answered_us / 1e6:.3f} s): "
+                         "flying on from where the vehicle is", mavlink.MAV_SEVERITY_WARNING)
+            self._built_epoch = None
+        self._reset_counter = reset_counter
+        self._clock_from_plant(time_us)
+        self._log_all(raws)
+        self.last_state = state
+        now = self.now_s
+        if self.on_state is not None:
+            self.on_state(state, now)
+        self._control_step(time_us, state, now)
+
+    def _control_step(self, time_us: int, state: VehicleState, now: float) -> None:
+        plan = self.vehicle.plan
+        if plan.epoch != self._built_epoch:
+            self._rebuild(plan, state)
+        params = self._params()
+        if params is not None and params.version != self._params_version:
+            # Gains changed in flight: same route and memory, new gains.
+            self._params_version = params.version
+            if self.controller is not None:
+                self.controller = with_params(self.controller, params)
+                self.gains_changes += 1
+                self._log_messages(params_marker_messages(params))
+                self._preamble_key = None
+        thrusts, self._memory, info, progress, flying = control_step(self.controller, self._memory, plan, state)
+        self._answer = pack_controls(self.plant_mav, time_us, thrusts, self.airframe, flying)
+        self._answered_us = time_us
+        self.steps += 1
+        self._send_plant(self._answer)
+        self._to_gcs(self.vehicle.observe(state, thrusts, progress, now))
+        if self.on_step is not None:
+            self.on_step(StepRecord(state, thrusts, info, progress, plan, self.controller))
+        if self._now_us - self._last_tick_us >= _TICK_US:
+            self._tick()
+
+    def _rebuild(self, plan: FlightPlan, state: VehicleState) -> None:
+        self._built_epoch = plan.epoch
+        self.rebuilds += 1
+        # Replay rebuilds the same controller from these: logged after the state that
+        # caused the rebuild and before the answer to it.
+        self._write_preamble()
+        self._log_messages(plan_marker_messages(plan, state.position_ned_m))
+        if not plan.armed or plan.kind == PlanKind.IDLE:
+            self.controller = self._memory = None
+            return
+        params = self._params()
+        self.controller = make_controller(self.airframe, self.controller_name, state.position_ned_m,
+                                          plan.waypoints, self.control_period_s, params)
+        self._params_version = None if params is None else params.version
+        self._memory = self.controller.initial_memory(state)
+
+    def _send_plant(self, data: bytes) -> None:
+        self._out.append(Send(data, self.plant_address, Link.PLANT))
+        self._log(data)
+
+    # --- the log ------------------------------------------------------------------------
+
+    def _log(self, data) -> None:
+        if self.log is not None:
+            self.log.write(data, self._now_us)
+
+    def _log_all(self, raws: list[bytes]) -> None:
+        if self.log is not None:
+            for raw in raws:
+                self.log.write(raw, self._now_us)
+
+    def _log_messages(self, messages) -> None:
+        if self.log is not None:
+            for msg in messages:
+                self.log.write(msg, self._now_us)
+
+    def _write_preamble(self, force: bool = False) -> None:
+        """Airframe, controller, parameters, mission and home into the log, whenever they
+        changed since the last time (hexlink.log_preamble)."""
+        if self.log is None:
+            return
+        vehicle, params = self.vehicle, self._params()
+        mission = getattr(vehicle, "mission", ())
+        home = tuple(getattr(vehicle, "home", (0.0, 0.0, 0.0)))
+        # repr, not ==: NaN mission params never compare equal.
+        key = (None if params is None else params.version, repr(mission), home)
+        if force or key != self._preamble_key:
+            self._preamble_key = key
+            self._log_messages(preamble_messages(self.airframe_name, self.controller_name, params,
+                                                 mission, home, self.control_period_s))
+
+    def _params(self) -> Params | None:
+        # A VehicleProtocol need not have parameters (test doubles); Vehicle always does.
+        return getattr(self.vehicle, "params", None)
+
+    # --- ground stations ----------------------------------------------------------------
+
+    def _pack_gcs(self, msg) -> bytes:
+        mav = self.gcs_mav
+        data = msg.pack(mav)
+        mav.seq = (mav.seq + 1) & 0xFF
+        self._log(data)
+        return data
+
+    def _gcs_addresses(self) -> list[Address]:
+        """Every known station's address once, then the push addresses."""
+        seen: list[Address] = []
+        for address in (*self.gcs_peers.values(), *self.gcs_push_to):
+            if address not in seen:
+                seen.append(address)
+        return seen
+
+    def _reply(self, messages: list, sysid: int, address: Address) -> None:
+        """Replies addressed to the sender go to the address it wrote from only (another
+        station has no use for them, and a 1000-item upload would double the traffic);
+        the rest (STATUSTEXT, MISSION_CURRENT, ...) go to every station."""
+        for msg in messages:
+            if getattr(msg, "target_system", 0) == sysid and sysid != 0:
+                self._out.append(Send(self._pack_gcs(msg), address, Link.GCS))
+            else:
+                self._to_gcs([msg])
+
+    def _to_gcs(self, messages: list) -> None:
+        if not messages or self.gcs_mav is None:
+            return
+        for msg in messages:
+            data = self._pack_gcs(msg)
+            self._out.extend(Send(data, address, Link.GCS) for address in self._gcs_addresses())
+
+    def _report(self, text: str, severity: int) -> None:
+        """One line to ``say`` and a STATUSTEXT to the ground stations."""
+        self.say(f"hexlink companion: {text}")
+        if self.gcs_mav is not None:
+            self._to_gcs([self.gcs_mav.statustext_encode(severity, text.encode()[:50])])
+
+    # --- timers -------------------------------------------------------------------------
+
+    def _tick(self) -> None:
+        self._last_tick_us = self._now_us
+        self._to_gcs(self.vehicle.tick(self.now_s))
+
+    def _flush(self) -> list[Send]:
+        out, self._out = self._out, []
+        return out
