@@ -10,8 +10,8 @@ plausible packet.
 :class:`TlogWriter` appends records; :func:`read_tlog` yields ``(time_us, msg)`` records,
 skipping unknown message ids and packets with bad CRCs without losing step;
 :func:`extract_flight` turns a log into arrays (track, attitude, motors) plus the mission
-and home it holds, whichever autopilot wrote it. :func:`replay` (from :mod:`hexlink.replay`)
-runs a hexlink flight log's states through its controller again.
+and home it holds, whichever autopilot wrote it. Replaying a hexlink flight log through its
+controller is :func:`hexlink.replay.replay`'s (which reads logs with this module).
 """
 
 from __future__ import annotations
@@ -47,7 +47,6 @@ __all__ = [
     "TlogWriter",
     "extract_flight",
     "read_tlog",
-    "replay",
 ]
 
 _HEADER = struct.Struct(">Q")  # the record's timestamp, microseconds
@@ -791,21 +790,3 @@ def extract_flight(path: str | Path, *, dialect: str = "ardupilotmega") -> Fligh
         start_time_us=start_us,
         end_time_us=reader.last_time_us or start_us,
     )
-
-
-# --------------------------------------------------------------------------------------
-# Replay
-
-
-def replay(path: str | Path, *, tolerance: float = 1e-6):
-    """:func:`hexlink.replay.replay`, here so that a user's test needs one import::
-
-        from hexlink.tlog import replay
-        r = replay("flight.tlog")
-        assert r.max_abs_control_diff < 1e-6
-    """
-    # Imported on use: hexlink.replay reads logs with this module (and brings the
-    # controllers), so a top-level import would be circular and slow every reader down.
-    from hexlink.replay import replay as _replay
-
-    return _replay(path, tolerance=tolerance)

@@ -13,13 +13,13 @@ stored logs were flown by the old law, so replaying them with the new one diverg
 How the logs are made
 ---------------------
 By default with :func:`record_flight_in_process`: the real plant state machine
-(:class:`sim.plant.PlantServer`, lockstep, the plant link's real packets) and the real
-vehicle state machine, joined by this module's copy of the companion's control step
-(``hexlink.companion.Companion._control_step``: one answer per plant time, a rebuild at
-every plan epoch), with no sockets and a wall clock that is sim time. It writes the
-companion's log layout exactly: every plant-link packet in (ODOMETRY +
-HIL_STATE_QUATERNION per state, HEARTBEAT) and out (HIL_ACTUATOR_CONTROLS, HEARTBEAT), the
-hexlink preamble first and a plan marker at every rebuild (:mod:`hexlink.log_preamble`),
+(:class:`sim.plant.PlantServer`, lockstep, the plant link's real packets), the real
+companion core (:class:`hexlink.companion.core.CompanionCore`: one answer per plant time, a
+rebuild at every plan epoch, the preamble and markers, its 1 Hz HEARTBEAT to the plant) and
+the real vehicle state machine, started by the companion's own mission starter, joined
+with no sockets and a wall clock that is sim time. The log is the core's, so it is the
+companion's layout by construction: every plant-link packet in (ODOMETRY +
+HIL_STATE_QUATERNION per state, HEARTBEAT) and out (HIL_ACTUATOR_CONTROLS, HEARTBEAT),
 stamped with plant time in microseconds. There is no GCS link (the companion logs none
 without one). A few answers are "lost" on purpose, so the logs hold re-sent states and
 re-sent answers, as lockstep logs over UDP do.
@@ -44,19 +44,18 @@ import json
 import math
 import subprocess
 import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from hexlink.airframe import Airframe, OmniHexParams, load_airframe
+from hexlink.airframe import OmniHexParams, load_airframe
 from hexlink.cli_support import console_command
-from hexlink.controllers import control_step, make_controller, with_params
-from hexlink.flight_plan import FlightPlan, PlanKind
+from hexlink.companion.core import CompanionCore, Link, Send, StepRecord
+from hexlink.companion.mission_start import MissionStarter
+from hexlink.flight_plan import PlanKind
 from hexlink.geometry import ned_to_geodetic
-from hexlink.link import MessageLayout, Packet, frame_size, mavlink
-from hexlink.log_preamble import params_marker_messages, plan_marker_messages, preamble_messages
 from hexlink.metrics import polyline_distance, summarize_offsets
 from hexlink.mission.files import save_mission
 from hexlink.mission.items import (
@@ -66,11 +65,10 @@ from hexlink.mission.items import (
     Mission,
     MissionItem,
 )
-from hexlink.params import Params
-from hexlink.plant_link import normalized_controls, state_from_odometry
 from hexlink.state import VehicleState
 from hexlink.tlog import TlogWriter
 from hexlink.vehicle import Vehicle
+from hexlink.wire import split_frames
 
 __all__ = [
     "DATA",
@@ -87,13 +85,6 @@ __all__ = [
 
 DATA = Path(__file__).resolve().parent / "data"
 HOME = (47.397742, 8.545594, 488.0)  # PX4 SITL's default home, as the plant's
-_ODOMETRY_ID = mavlink.MAVLINK_MSG_ID_ODOMETRY
-_ODOMETRY = MessageLayout(mavlink.MAVLink_odometry_message)
-_CONTROLS = MessageLayout(mavlink.MAVLink_hil_actuator_controls_message)
-_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-_LOCKSTEP = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
-_ZERO_CONTROLS = (0.0,) * 16
-_TICK_US = 20_000  # the companion's vehicle.tick period (50 Hz of its clock)
 _PLANT_ADDRESS = ("127.0.0.1", 4560)
 _COMPANION_ADDRESS = ("127.0.0.1", 40000)
 _SAMPLE_RATE_HZ = 50.0  # offset samples, as sim.closed_loop and hexlink report take them
@@ -178,185 +169,6 @@ class _Track:
         return {k: round(v, 6) for k, v in summary.as_dict().items()}
 
 
-class _RecordingCompanion:
-    """The companion's plant-side loop, sans sockets, writing the companion's log.
-
-    Mirrors ``hexlink.companion.Companion``: ``_on_state`` (log the datagram, hooks, control
-    step), ``_control_step`` (rebuild at a new plan epoch, step, answer stamped with the
-    state's time, ``vehicle.observe``, tick at 50 Hz) and ``_on_resent_state`` (the same
-    answer again). Where the companion will write the preamble and markers, so does this.
-    """
-
-    def __init__(self, log: TlogWriter, airframe: Airframe, airframe_name: str,
-                 controller_name: str, vehicle, control_period_s: float):
-        self.log = log
-        self.airframe = airframe
-        self.airframe_name = airframe_name
-        self.controller_name = controller_name
-        self.vehicle = vehicle
-        self.params: Params = vehicle.params
-        self.control_period_s = control_period_s
-        self.mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-        self.controller = None
-        self.memory = None
-        self.built_epoch: int | None = None
-        self.built_params_version = self.params.version
-        self.answered_us = -1
-        self.answer: bytes | None = None
-        self.now_us = 0
-        self.last_tick_us = -_TICK_US
-        self.summary = FlightSummary()
-        self.last_info = None
-        self.last_plan: FlightPlan | None = None
-        self.last_state: VehicleState | None = None
-        self.preamble_key: tuple | None = None
-        self._thrust_max = airframe.thrust_max_n
-        self._control_min = airframe.thrust_min_n / airframe.thrust_max_n
-
-    # -- the companion's log: raw packets at its clock ----------------------------------
-
-    def write(self, data: bytes) -> None:
-        self.log.write(data, self.now_us)
-
-    def write_messages(self, messages) -> None:
-        for msg in messages:
-            self.log.write(msg, self.now_us)
-
-    def pack(self, msg) -> bytes:
-        data = msg.pack(self.mav)
-        self.mav.seq = (self.mav.seq + 1) & 0xFF
-        return data
-
-    def heartbeat(self) -> bytes:
-        data = self.pack(self.mav.heartbeat_encode(
-            mavlink.MAV_TYPE_HEXAROTOR, mavlink.MAV_AUTOPILOT_PX4,
-            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0, mavlink.MAV_STATE_ACTIVE))
-        self.write(data)
-        return data
-
-    # -- a datagram from the plant -------------------------------------------------------
-
-    def on_datagram(self, datagram: bytes,
-                    on_state: Callable[[VehicleState, float], None]) -> bytes | None:
-        """Log the datagram's packets; the answer to send back (None: nothing to answer)."""
-        raws = _split(datagram)
-        fields = None
-        for raw in raws:
-            if _msgid(raw) == _ODOMETRY_ID:
-                fields = _ODOMETRY.unpack(raw)
-        state = None if fields is None else state_from_odometry(fields)
-        if state is None:
-            for raw in raws:
-                self.write(raw)
-            return None
-        if fields[0] == self.answered_us:  # a re-sent state: the very same answer again
-            for raw in raws:
-                self.write(raw)
-            self.summary.resent_answers += 1
-            self.write(self.answer)
-            return self.answer
-        self.now_us = fields[0]  # the companion's clock: plant time
-        for raw in raws:
-            self.write(raw)
-        on_state(state, self.now_us / 1e6)
-        return self.control_step(fields[0], state)
-
-    def control_step(self, time_us: int, state: VehicleState) -> bytes:
-        plan = self.vehicle.plan
-        if plan.epoch != self.built_epoch:
-            self.rebuild(plan, state)
-        elif self.params.version != self.built_params_version:
-            self.regain()
-        thrusts, self.memory, info, progress, flying = control_step(self.controller, self.memory, plan, state)
-        controls = normalized_controls(thrusts, self.airframe) + list(_ZERO_CONTROLS[:10]) if flying else _ZERO_CONTROLS
-        self.answer = _CONTROLS.pack(self.mav.seq, 1, 1, time_us, _LOCKSTEP, *controls,
-                                     _ARMED if flying else 0)
-        self.mav.seq = (self.mav.seq + 1) & 0xFF
-        self.answered_us = time_us
-        self.summary.steps += 1
-        self.write(self.answer)
-        self.vehicle.observe(state, thrusts, progress, self.now_us / 1e6)  # no GCS link: dropped
-        if self.now_us - self.last_tick_us >= _TICK_US:
-            self.last_tick_us = self.now_us
-            self.vehicle.tick(self.now_us / 1e6)
-        self.last_info, self.last_plan, self.last_state = info, plan, state
-        return self.answer
-
-    def rebuild(self, plan: FlightPlan, state: VehicleState) -> None:
-        """The companion's ``_rebuild``, plus what it must log: the preamble again if the
-        mission or the parameters changed since the last one, then the plan marker."""
-        self.built_epoch = plan.epoch
-        self.built_params_version = self.params.version
-        self.summary.rebuilds += 1
-        self.write_preamble()
-        self.write_messages(plan_marker_messages(plan, state.position_ned_m))
-        if not plan.armed or plan.kind == PlanKind.IDLE:
-            self.controller = self.memory = None
-            return
-        self.controller = make_controller(self.airframe, self.controller_name, state.position_ned_m,
-                                          plan.waypoints, self.control_period_s, self.params)
-        self.memory = self.controller.initial_memory(state)
-
-    def regain(self) -> None:
-        """Gains changed in flight (vehicle.py): same route and memory, new gains."""
-        self.built_params_version = self.params.version
-        self.summary.gains_changes += 1
-        self.write_messages(params_marker_messages(self.params))
-        self.preamble_key = self._preamble_key()  # the marker holds every PARAM_VALUE
-        if self.controller is not None:
-            self.controller = with_params(self.controller, self.params)
-
-    def write_preamble(self, force: bool = False) -> None:
-        """The preamble, at log open (``force``) and whenever what it says has changed."""
-        key = self._preamble_key()
-        if force or key != self.preamble_key:
-            self.preamble_key = key
-            self.write_messages(preamble_messages(
-                self.airframe_name, self.controller_name, self.params, self.vehicle.mission,
-                self.vehicle.home, self.control_period_s))
-
-    def _preamble_key(self) -> tuple:
-        # repr, not ==: mission items hold NaN params, and NaN != NaN.
-        return (self.params.version, repr(self.vehicle.mission), tuple(self.vehicle.home))
-
-
-def _split(datagram: bytes) -> list[bytes]:
-    """The packets of a datagram (the plant sends ODOMETRY + HIL_STATE_QUATERNION in one)."""
-    out, i = [], 0
-    while i < len(datagram):
-        size = frame_size(datagram, i)
-        if not size:
-            raise ValueError("the plant sent bytes that are not a MAVLink packet")
-        out.append(datagram[i:i + size])
-        i += size
-    return out
-
-
-def _msgid(raw: bytes) -> int:
-    return raw[7] | raw[8] << 8 | raw[9] << 16 if raw[0] == 0xFD else raw[5]
-
-
-def _packets(data: bytes) -> list[Packet]:
-    return [Packet(_msgid(raw), raw[5], raw[6], raw, None) for raw in _split(data)]
-
-
-class _MissionStart:
-    """``on_state`` hook of ``hexlink sitl MISSION``: arm and start at the first state."""
-
-    def __init__(self, vehicle):
-        self.vehicle = vehicle
-        self.started = False
-
-    def __call__(self, state: VehicleState, now_s: float) -> None:
-        if self.started:
-            return
-        self.vehicle.observe(state, [0.0] * 6, None, now_s)
-        refusal = self.vehicle.arm(now_s) or self.vehicle.start_mission(now_s)
-        if refusal:
-            raise RuntimeError(f"the vehicle refused the mission: {refusal}")
-        self.started = True
-
-
 def record_flight_in_process(
     path: str | Path,
     airframe_name: str,
@@ -394,44 +206,42 @@ def record_flight_in_process(
     airframe = load_airframe(airframe_name)
     period = 1.0 / control_rate_hz
     vehicle = Vehicle(airframe.kind, tuple(mission.home))
-    vehicle.load_mission(mission)
+    starter = MissionStarter(vehicle, mission, on_refusal=_refused)  # loads it: the preamble has it
     plant = PlantServer(airframe, lockstep=True, control_period_s=period, home=mission.home,
                         say=lambda _line: None)
     plant.reset_counter = 0  # drawn at random per plant process: fixed, for identical files
     omni = isinstance(airframe, OmniHexParams)
     track = _Track()
     changes = sorted(param_changes)
+    steps: list[StepRecord] = []
     with TlogWriter(path) as log:
-        companion = _RecordingCompanion(log, airframe, airframe_name, controller_name, vehicle,
-                                        period)
-        companion.write_preamble(force=True)  # when the log opens
-        outbox = plant.handle(_packets(companion.heartbeat()), _COMPANION_ADDRESS, 0.0)
-        starter = _MissionStart(vehicle)
-        next_heartbeat_s = 1.0
+        core = CompanionCore(vehicle, airframe, controller_name, airframe_name=airframe_name,
+                             plant_address=_PLANT_ADDRESS, log=log, control_period_s=period,
+                             say=lambda _line: None, on_state=starter, on_step=steps.append,
+                             start_wall_s=0.0)
+        wall = 0.0  # the wall clock is sim time: deterministic
+        outbox = _to_plant(plant, core.tick(wall), wall)  # the first HEARTBEAT: the plant starts
         lost_at_step = -1
         while outbox:
-            answer = companion.on_datagram(outbox.pop(0)[0], starter)
+            answer = _to_plant_only(core.on_plant([outbox.pop(0)[0]], wall))
             if answer is None:
                 continue
-            wall = t = companion.now_us / 1e6  # the wall clock is sim time: deterministic
+            wall = t = core.now_s
             while changes and changes[0][0] <= t:  # a PARAM_SET between two steps
                 _, name, value = changes.pop(0)
-                companion.params.set(name, value)
-            _observe(track, companion, omni)
+                vehicle.params.set(name, value)
+            _observe(track, steps[-1] if steps else None, omni)
             if _finished(track, t, hold_after_s, max_time_s):
                 break
-            if t >= next_heartbeat_s:  # the companion's 1 Hz HEARTBEAT to the plant
-                next_heartbeat_s += 1.0
-                outbox += plant.handle(_packets(companion.heartbeat()), _COMPANION_ADDRESS, wall)
-            steps = companion.summary.steps
-            if lose_answer_every and steps % lose_answer_every == 0 and steps != lost_at_step:
-                lost_at_step = steps  # lost on the way: the plant re-sends after its timeout
+            outbox += _to_plant(plant, core.tick(wall), wall)  # the 1 Hz HEARTBEAT when due
+            if lose_answer_every and core.steps % lose_answer_every == 0 and core.steps != lost_at_step:
+                lost_at_step = core.steps  # lost on the way: the plant re-sends after its timeout
                 outbox += plant.poll(wall + plant.resend_s)
                 continue
-            outbox += plant.handle(_packets(answer), _COMPANION_ADDRESS, wall)
+            outbox += plant.handle(split_frames(answer), _COMPANION_ADDRESS, wall)
             outbox += plant.poll(wall)
-    summary = companion.summary
-    summary.sim_time_s = companion.now_us / 1e6
+    summary = FlightSummary(steps=core.steps, resent_answers=core.resent_answers, rebuilds=core.rebuilds,
+                            gains_changes=core.gains_changes, sim_time_s=core.now_s)
     summary.status = "completed" if track.done_s is not None else "timeout"
     if track.done_s is not None and track.first_motion_s is not None:
         summary.flight_time_s = track.done_s - track.first_motion_s
@@ -439,13 +249,35 @@ def record_flight_in_process(
     return summary
 
 
-def _observe(track: _Track, companion: _RecordingCompanion, omni: bool) -> None:
-    """The launcher's trace: the mission's route, first motion and arrival."""
-    plan, info, state = companion.last_plan, companion.last_info, companion.last_state
-    if info is None or plan is None or plan.kind != PlanKind.MISSION or track.done_s is not None:
+def _refused(reason: str) -> None:
+    raise RuntimeError(f"the vehicle refused the mission: {reason}")
+
+
+def _to_plant_only(sends: list[Send]) -> bytes | None:
+    """The core's answer to the plant (there is no GCS link here), or None."""
+    out = [s.data for s in sends if s.link is Link.PLANT]
+    assert len(out) <= 1, "one datagram in, at most one answer out"
+    return out[0] if out else None
+
+
+def _to_plant(plant, sends: list[Send], wall: float) -> list:
+    """Hand the core's datagrams to the plant; what the plant sends back."""
+    outbox = []
+    for data, _, _ in sends:
+        outbox += plant.handle(split_frames(data), _COMPANION_ADDRESS, wall)
+    return outbox
+
+
+def _observe(track: _Track, step: StepRecord | None, omni: bool) -> None:
+    """The launcher's trace: the mission's route, first motion and arrival (the last step's,
+    again after a re-sent answer, as the recorder always took it)."""
+    if step is None:
+        return
+    plan, info, state = step.plan, step.info, step.state
+    if info is None or plan.kind != PlanKind.MISSION or track.done_s is not None:
         return
     if track.route_vertices is None:
-        track.route_vertices = companion.controller.route.vertices
+        track.route_vertices = step.controller.route.vertices
         track.start = state
     track.add(state, omni)
     if info.done:

@@ -149,6 +149,38 @@ def test_a_control_law_change_makes_the_golden_replay_diverge(monkeypatch):
     assert result.max_abs_control_diff > 1e-4
 
 
+_REPLAY_MUST_NOT_IMPORT = ("hexlink.link", "hexlink.companion", "hexlink.vehicle")
+
+
+def test_replay_command_needs_no_sockets_companion_or_vehicle():
+    """``hexlink replay`` reads a log and runs the controller: the registry and the codec,
+    nothing that opens a socket or runs the vehicle."""
+    code = ("import sys\n"
+            "from hexlink.cli import main\n"
+            f"code = main(['replay', {str(DATA / GOLDEN_FLIGHTS[0].log)!r}])\n"
+            f"bad = [m for m in sys.modules if m.split('.')[0] == 'sim' or m.startswith({_REPLAY_MUST_NOT_IMPORT!r})]\n"
+            "print(code, sorted(bad))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "0 []"
+
+
+def test_tlog_does_not_import_replay():
+    """No cycle: hexlink.replay reads logs with hexlink.tlog, never the other way round."""
+    import ast
+
+    import hexlink.tlog
+
+    tree = ast.parse(Path(hexlink.tlog.__file__).read_text())
+    imported = set()
+    for node in ast.walk(tree):  # lazy imports inside functions included
+        if isinstance(node, ast.ImportFrom):
+            imported |= {node.module, *(f"{node.module}.{alias.name}" for alias in node.names)}
+        elif isinstance(node, ast.Import):
+            imported |= {alias.name for alias in node.names}
+    assert "hexlink.replay" not in imported
+
+
 def test_three_line_user_test():
     r = replay(DATA / GOLDEN_FLIGHTS[0].log)
     assert r.max_abs_control_diff < 1e-6
