@@ -117,8 +117,8 @@ def make_controller(airframe: Airframe, name: str, start_ned_m: Sequence[float],
         gains = {"gains": params.lyapunov_gains()} if params is not None else {}
         return omni.OmniController.from_waypoints(name, airframe, waypoints, start_ned_m,
                                                   control_period_s=control_period_s, **gains)
-    gains = planar_gains(params) if params is not None else {}
-    return PlanarController(name, airframe, build_route(start_ned_m, waypoints), control_period_s, **gains)
+    planar = planar_gains(params) if params is not None else {}
+    return PlanarController(name, airframe, build_route(start_ned_m, waypoints), control_period_s, **planar)
 
 
 def with_params(controller, params: Params):

@@ -44,7 +44,7 @@ the text), as :func:`hexlink.telemetry.statustext` makes them.
 Exactness: PARAM_VALUE carries float32. A value equal to float32 of its default is read as
 the default itself (float64), which is what the vehicle holds unless a ground station set
 it; values set over MAVLink are float32 already. So gains read back exactly, and the
-companion's own constructor (:func:`hexlink.companion.make_controller` with these params)
+companion's own constructor (:func:`hexlink.controllers.make_controller` with these params)
 gives the same controller from the log as in flight.
 """
 

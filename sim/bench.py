@@ -143,8 +143,8 @@ def sitl_benchmarks(quick: bool = False) -> dict:
         Mission,
         MissionItem,
     )
-    from hexlink.sitl import SitlOptions, fly_sitl
     from sim.closed_loop import RunConfig
+    from sim.sitl import SitlOptions, fly_sitl
 
     items = tuple(MissionItem(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_LOCAL_NED, n, e, -h, param4=math.degrees(yaw))
                   for n, e, h, yaw in _TEST4)
@@ -166,7 +166,7 @@ def mission_upload_benchmarks(quick: bool = False) -> dict:
         MAV_FRAME_GLOBAL_RELATIVE_ALT,
         MissionItem,
     )
-    from hexlink.sitl import SitlOptions, serve_sitl
+    from sim.sitl import SitlOptions, serve_sitl
 
     count = 200 if quick else 1000
     lat, lon = 47.397742, 8.545594

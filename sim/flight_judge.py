@@ -14,7 +14,7 @@ over, with a :class:`RunStatus` and the reason in words, as rotorpy's runs end:
   4 s per metre of route, plus the holds; timed mode: the schedule plus 1 s).
 
 Sans-IO: it knows nothing of plants, sockets or clocks. The in-process runner
-(``sim.closed_loop``) and the SITL launcher (``hexlink.sitl``) feed it the same sequence of
+(``sim.closed_loop``) and the SITL launcher (``sim.sitl``) feed it the same sequence of
 states and steps, so their figures are computed by the same lines.
 """
 

@@ -42,8 +42,8 @@ from hexlink.control.planar import PlanarController
 from hexlink.link import MessageLayout, UdpEndpoint, mavlink
 from hexlink.mission.files import load_mission
 from hexlink.navigation import mission_to_waypoints
-from hexlink.sitl import SitlOptions, fly_sitl
 from sim.closed_loop import RunConfig, fly_planar
+from sim.sitl import SitlOptions, fly_sitl
 from sim.wind import Wind
 
 AIRFRAME = PlanarHexParams()

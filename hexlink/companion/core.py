@@ -62,7 +62,7 @@ import enum
 import math
 import sys
 from collections.abc import Callable, Iterable, Sequence
-from typing import NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 from hexlink.airframe import Airframe
 from hexlink.controllers import (
@@ -197,10 +197,10 @@ class CompanionCore:
         self.airframe_name = airframe_name or airframe.kind
         self.controller_name = controller_name or default_controller(airframe)
         check_controller(airframe, self.controller_name)
-        self.plant_address: Address = tuple(plant_address)
+        self.plant_address: Address = (plant_address[0], plant_address[1])
         self.plant_mav = plant_mav if plant_mav is not None else mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
         self.gcs_mav = gcs_mav
-        self.gcs_push_to = tuple(tuple(a) for a in gcs_push_to)
+        self.gcs_push_to: tuple[Address, ...] = tuple((a[0], a[1]) for a in gcs_push_to)
         self.gcs_peers: dict[tuple[int, int], Address] = {}  # (sysid, compid) -> last address
         self.log = log
         self.control_period_s = control_period_s
@@ -210,8 +210,8 @@ class CompanionCore:
         self.on_step = on_step
         self._out: list[Send] = []
         # Controller for the plan epoch it was built for.
-        self.controller = None
-        self._memory = None
+        self.controller: Any = None  # a controller of hexlink.controllers, or None
+        self._memory: Any = None
         self._built_epoch: int | None = None
         self._params_version: int | None = None  # vehicle.params.version the gains are from
         # Figures (the golden-log recorder's summary and tests read them).
@@ -237,7 +237,7 @@ class CompanionCore:
         self._last_tick_us = -_TICK_US
         self._started_wall = start_wall_s
         self._said_waiting = False
-        self._preamble_key = None
+        self._preamble_key: tuple | None = None
         self._write_preamble(force=True)  # a log stands on its own (DESIGN.md section 8)
 
     # --- the three entry points ---------------------------------------------------------
@@ -261,7 +261,7 @@ class CompanionCore:
             state = None if fields is None else state_from_odometry(fields)
             if fields is not None and state is None:
                 self.bad_states += 1
-            if state is None:
+            if state is None or fields is None:
                 self._log_all(raws)
             elif odometry_time_us(fields) == self._answered_us:
                 self._on_resent_state(raws, now_wall_s)
@@ -275,7 +275,7 @@ class CompanionCore:
         """One datagram's packets from the ground station at ``address``; returns the
         answers. Every packet is logged; decoded ones (``msg`` not None) go to the vehicle."""
         self._start(now_wall_s)
-        address = tuple(address)
+        address = (address[0], address[1])
         for packet in packets:  # as the link remembers them: every packet of the datagram first
             self.gcs_peers[(packet.sysid, packet.compid)] = address
         for packet in packets:
@@ -293,7 +293,8 @@ class CompanionCore:
             self._next_plant_heartbeat = wall + 1.0
             self._send_plant(pack_plant_heartbeat(self.plant_mav))
         last = self._last_state_wall
-        if last is None and not self._said_waiting and wall - self._started_wall > self.silence_s:
+        started = wall if self._started_wall is None else self._started_wall
+        if last is None and not self._said_waiting and wall - started > self.silence_s:
             self._said_waiting = True
             host, port = self.plant_address
             self.say(f"hexlink companion: waiting for the plant at {host}:{port} (no state yet)")
@@ -446,7 +447,7 @@ class CompanionCore:
         if self.log is None:
             return
         vehicle, params = self.vehicle, self._params()
-        mission = getattr(vehicle, "mission", ())
+        mission = getattr(vehicle, "mission", ())  # () for a test double without one, as before
         home = tuple(getattr(vehicle, "home", (0.0, 0.0, 0.0)))
         # repr, not ==: NaN mission params never compare equal.
         key = (None if params is None else params.version, repr(mission), home)

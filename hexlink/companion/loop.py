@@ -116,6 +116,7 @@ class CompanionLoop:
 
     def _drain_gcs(self) -> None:
         link = self.gcs_link
+        assert link is not None  # polled only when there is one
         for _ in range(_MAX_DATAGRAMS_PER_PASS):
             got = link.receive_nowait()
             if got is None:
@@ -125,5 +126,7 @@ class CompanionLoop:
 
     def _send(self, sends: list[Send]) -> None:
         for data, address, link in sends:
-            endpoint = self.plant_link if link is Link.PLANT else self.gcs_link
-            endpoint.send_bytes(data, address)
+            if link is Link.PLANT:
+                self.plant_link.send_bytes(data, address)
+            elif self.gcs_link is not None:  # the core sends to ground stations only with one
+                self.gcs_link.send_bytes(data, address)

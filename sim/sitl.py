@@ -18,9 +18,12 @@ Either way Ctrl-C, SIGTERM or an error stops the plant too (SIGTERM, then SIGKIL
 3 s); the plant runs with ``--exit-with-parent``, so it also ends if this process dies
 without cleaning up (SIGKILL).
 
-This is the one ``hexlink`` module that reaches into ``sim`` (lazily, at run time): it
-launches the world, and it judges the flight with ``sim.flight_judge`` so that SITL and
-in-process figures are computed by the same lines.
+It lives in ``sim`` (nothing in ``hexlink`` imports ``sim``; ``hexlink``'s command table
+names this module by its string, as it names ``sim.bench``): it launches the world, and it
+judges the flight with :mod:`sim.flight_judge` so that SITL and in-process figures are
+computed by the same lines. The companion here is the real one
+(:class:`hexlink.companion.loop.CompanionLoop` around the core) with the one mission
+starter (:class:`hexlink.companion.mission_start.MissionStarter`).
 """
 
 from __future__ import annotations
@@ -65,6 +68,9 @@ from hexlink.navigation import flown_mission
 from hexlink.params import Params
 from hexlink.state import VehicleState
 from hexlink.tlog import TlogWriter
+from sim import aero_options
+from sim.closed_loop import RunConfig, RunResult
+from sim.flight_judge import FlightJudge
 
 if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)
     from typing_extensions import Self
@@ -185,10 +191,10 @@ class _Flight:
     the rules and the trace."""
 
     total: int
-    config: object  # sim.closed_loop.RunConfig
+    config: RunConfig
     omni: bool
     progress: Callable[[float, int, int], None] | None
-    judge: object = None  # sim.flight_judge.FlightJudge
+    judge: FlightJudge | None = None
     started: bool = False
     refusal: str | None = None
     refused: bool = False
@@ -232,8 +238,6 @@ class _MissionRun:
         if f.finished or record.info is None or record.plan.kind != PlanKind.MISSION:
             return
         if f.judge is None:
-            from sim.flight_judge import FlightJudge  # lazy: hexlink never imports sim at import
-
             controller = record.controller
             f.judge = FlightJudge(controller.route, f.total, f.config, omni=f.omni,
                                   timed_s=getattr(controller, "timed_s", None),
@@ -248,14 +252,11 @@ class _MissionRun:
         f.wall_s = time.perf_counter() - (f.wall0 or time.perf_counter())
 
 
-def _result(flight: _Flight):
+def _result(flight: _Flight) -> RunResult:
     """The :class:`sim.closed_loop.RunResult` of the SITL flight, by the judge's rules."""
-    from sim import flight_judge
-
     judge = flight.judge
     if judge is None:  # no control step of the mission was taken
-        judge = flight_judge.FlightJudge(build_route((0.0, 0.0, 0.0), ()), flight.total, flight.config,
-                                         omni=flight.omni)
+        judge = FlightJudge(build_route((0.0, 0.0, 0.0), ()), flight.total, flight.config, omni=flight.omni)
     return judge.result(flight.wall_s)
 
 
@@ -263,7 +264,7 @@ def _result(flight: _Flight):
 class SitlRun:
     """A finished SITL flight: the :class:`sim.closed_loop.RunResult` and the link figures."""
 
-    result: object
+    result: RunResult
     plant_status: int | None
     link: dict
 
@@ -276,7 +277,7 @@ def fly_sitl(
     options: SitlOptions = SitlOptions(),
     *,
     progress: Callable[[float, int, int], None] | None = None,
-    config=None,
+    config: RunConfig | None = None,
     should_stop: Callable[[], bool] = lambda: False,
     vehicle: VehicleProtocol | None = None,
 ) -> SitlRun:
@@ -286,8 +287,6 @@ def fly_sitl(
     limits and sample rate as the in-process runner. Raises :class:`SitlError` if the plant
     cannot start or dies, :class:`UserError` for a port in use.
     """
-    from sim.closed_loop import RunConfig
-
     omni = isinstance(airframe, OmniHexParams)
     controller = controller or default_controller(airframe)
     check_controller(airframe, controller)
@@ -441,14 +440,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="MAVLink 2 signing: a file holding the passphrase (key = its SHA-256, as MAVProxy's); "
                              "everything sent is signed, unsigned changing messages are refused")
     add_flight_output_arguments(parser)
-    from sim import aero_options  # the plant's wind and velocity-product options
-
-    aero_options.add_arguments(parser)
+    aero_options.add_arguments(parser)  # the plant's wind and velocity-product options
 
 
 def _options(args: argparse.Namespace, airframe: Airframe) -> SitlOptions:
-    from sim import aero_options  # the plant's options, handed on to it
-
     if isinstance(airframe, OmniHexParams):
         aero_options.refuse_for_omni(args)
     plant_args = tuple(aero_options.plant_argv(args))
@@ -490,7 +485,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _fly_command(args, airframe: Airframe, options: SitlOptions, should_stop) -> int:
     from hexlink.mission.files import load_mission
-    from sim.closed_loop import RunConfig
 
     mission = load_mission(args.mission)
     controller = args.controller or default_controller(airframe)
@@ -507,7 +501,7 @@ def _fly_command(args, airframe: Airframe, options: SitlOptions, should_stop) ->
     return 0 if result.status.value == "completed" else 1
 
 
-def _summary_text(result, args, controller: str, options: SitlOptions) -> str:
+def _summary_text(result: RunResult, args, controller: str, options: SitlOptions) -> str:
     """The lines ``hexsim run`` prints, plus how the pair ran."""
     o = result.offset
     offset = "n/a" if o is None else f"mean {o.mean:.3f} m, std {o.std:.3f} m, max {o.max:.3f} m"
