@@ -11,8 +11,8 @@ it, and the control laws (:mod:`hexlink.control`) keep no table of their own.
 
 A controller is a pure object: ``initial_memory(state)`` and
 ``step(state, memory) -> (thrusts_n, memory, info)``. :func:`control_step` is the one
-definition of a step of a flight plan that the companion core, the golden-log recorder and
-the launcher's trace share.
+definition of a step of a flight plan (the companion core's; the golden-log recorder and
+the SITL launcher drive that core, replay rebuilds the same controllers from the log).
 """
 
 from __future__ import annotations
@@ -146,10 +146,8 @@ class ControlStep(NamedTuple):
 
 
 def control_step(controller, memory, plan: FlightPlan, state: VehicleState) -> ControlStep:
-    """Run the controller on ``state`` if ``plan`` flies (armed, not idle), else zero thrust.
-
-    The one definition of a step that the companion core and the launcher's trace share.
-    """
+    """Run the controller on ``state`` if ``plan`` flies (armed, not idle), else zero thrust
+    (N, motors 1..6), with the plan's progress (which waypoints are reached)."""
     if not (plan.armed and plan.kind != PlanKind.IDLE and controller is not None):
         return ControlStep([0.0] * 6, memory, None, None, False)
     thrusts, memory, info = controller.step(state, memory)

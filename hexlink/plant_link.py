@@ -11,8 +11,8 @@ HEARTBEAT at 1 Hz so that the plant knows where to send (MAVLINK.md "Plant link"
   in the plant's range); :func:`wire_controls` the same rounded to float32, as MAVLink
   carries them (what replay compares with the log);
 * :func:`pack_controls`, :func:`pack_plant_heartbeat`: the companion's two messages, packed
-  with a pymavlink ``MAVLink`` object's identity and sequence number (the loop passes its
-  endpoint's, the golden-log recorder a bare one).
+  with a pymavlink ``MAVLink`` object's identity and sequence number (the socket loop
+  passes its endpoint's; without sockets the core makes a bare system 1, component 1).
 
 Pure functions, no sockets (:mod:`hexlink.wire` frames and packs): the companion core and
 ``hexlink replay`` share them, so a replayed step reads the state and writes the controls

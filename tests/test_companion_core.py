@@ -283,3 +283,20 @@ def test_without_a_gcs_link_nothing_goes_to_ground_stations():
 def test_an_unknown_controller_is_one_sentence():
     with pytest.raises(UserError, match="flies the omni-hex airframe"):
         CompanionCore(Vehicle("planar-hex"), PlanarHexParams(), "lyapunov", plant_address=PLANT)
+
+
+def test_nothing_in_hexlink_imports_sim():
+    """hexlink is what runs on the drone: the world (sim, the SITL launcher) stays outside,
+    and the command table names sim modules by string only."""
+    import ast
+    from pathlib import Path
+
+    import hexlink
+
+    offenders = []
+    for path in Path(hexlink.__file__).parent.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([node.module or ""] if isinstance(node, ast.ImportFrom)
+                     else [a.name for a in node.names] if isinstance(node, ast.Import) else [])
+            offenders += [f"{path.name}: {n}" for n in names if n == "sim" or n.startswith("sim.")]
+    assert offenders == []
