@@ -38,9 +38,10 @@ from hexlink.log_preamble import (
 )
 from hexlink.mission.items import MAV_CMD_WAYPOINT_USER_1
 from hexlink.params import Params
-from hexlink.replay import ReplayError, normalized_controls
+from hexlink.plant_link import wire_controls
+from hexlink.replay import ReplayError, replay
 from hexlink.report import make_report
-from hexlink.tlog import TlogError, TlogWriter, read_tlog, replay
+from hexlink.tlog import TlogError, TlogWriter, read_tlog
 
 SHARED_TLOGS = Path(__file__).resolve().parents[2] / "shared" / "tlogs"
 SHARED_LOGS = sorted(p.name for p in SHARED_TLOGS.glob("*.tlog")) if SHARED_TLOGS.is_dir() else []
@@ -146,6 +147,38 @@ def test_a_control_law_change_makes_the_golden_replay_diverge(monkeypatch):
     result = replay(DATA / GOLDEN_FLIGHTS[0].log)
     assert result.first_divergence is not None and result.first_divergence.time_s == 0.0
     assert result.max_abs_control_diff > 1e-4
+
+
+_REPLAY_MUST_NOT_IMPORT = ("hexlink.link", "hexlink.companion", "hexlink.vehicle")
+
+
+def test_replay_command_needs_no_sockets_companion_or_vehicle():
+    """``hexlink replay`` reads a log and runs the controller: the registry and the codec,
+    nothing that opens a socket or runs the vehicle."""
+    code = ("import sys\n"
+            "from hexlink.cli import main\n"
+            f"code = main(['replay', {str(DATA / GOLDEN_FLIGHTS[0].log)!r}])\n"
+            f"bad = [m for m in sys.modules if m.split('.')[0] == 'sim' or m.startswith({_REPLAY_MUST_NOT_IMPORT!r})]\n"
+            "print(code, sorted(bad))\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "0 []"
+
+
+def test_tlog_does_not_import_replay():
+    """No cycle: hexlink.replay reads logs with hexlink.tlog, never the other way round."""
+    import ast
+
+    import hexlink.tlog
+
+    tree = ast.parse(Path(hexlink.tlog.__file__).read_text())
+    imported = set()
+    for node in ast.walk(tree):  # lazy imports inside functions included
+        if isinstance(node, ast.ImportFrom):
+            imported |= {node.module, *(f"{node.module}.{alias.name}" for alias in node.names)}
+        elif isinstance(node, ast.Import):
+            imported |= {alias.name for alias in node.names}
+    assert "hexlink.replay" not in imported
 
 
 def test_three_line_user_test():
@@ -285,9 +318,9 @@ def test_plan_marker_round_trip_is_exact():
 def test_normalized_controls_match_the_plant_range():
     from hexlink.airframe import OmniHexParams, PlanarHexParams
 
-    assert normalized_controls([12.5, 30.0, -1.0, math.nan, 0.0, 25.0], PlanarHexParams()) == \
+    assert wire_controls([12.5, 30.0, -1.0, math.nan, 0.0, 25.0], PlanarHexParams()) == \
         [0.5, 1.0, 0.0, 0.0, 0.0, 1.0]
-    assert normalized_controls([-7.0, -3.0], OmniHexParams()) == [-1.0, -0.5]
+    assert wire_controls([-7.0, -3.0], OmniHexParams()) == [-1.0, -0.5]
 
 
 # -- what replay refuses -----------------------------------------------------------------------

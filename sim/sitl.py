@@ -18,9 +18,12 @@ Either way Ctrl-C, SIGTERM or an error stops the plant too (SIGTERM, then SIGKIL
 3 s); the plant runs with ``--exit-with-parent``, so it also ends if this process dies
 without cleaning up (SIGKILL).
 
-This is the one ``hexlink`` module that reaches into ``sim`` (lazily, at run time): it
-launches the world, and it judges the flight with ``sim.flight_judge`` so that SITL and
-in-process figures are computed by the same lines.
+It lives in ``sim`` (nothing in ``hexlink`` imports ``sim``; ``hexlink``'s command table
+names this module by its string, as it names ``sim.bench``): it launches the world, and it
+judges the flight with :mod:`sim.flight_judge` so that SITL and in-process figures are
+computed by the same lines. The companion here is the real one
+(:class:`hexlink.companion.loop.CompanionLoop` around the core) with the one mission
+starter (:class:`hexlink.companion.mission_start.MissionStarter`).
 """
 
 from __future__ import annotations
@@ -39,26 +42,24 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from hexlink.airframe import Airframe, OmniHexParams
+from hexlink.airframe import Airframe, OmniHexParams, load_airframe
 from hexlink.cli_support import (
     add_flight_output_arguments,
     clear_progress,
     console_command,
     show_progress,
 )
-from hexlink.companion import (
-    Companion,
-    StepRecord,
-    check_controller,
-    default_controller,
+from hexlink.companion.core import StepRecord, make_vehicle
+from hexlink.companion.loop import (
+    CompanionLoop,
     freeze_startup_objects,
-    load_airframe_or_fail,
-    make_vehicle,
     open_gcs_link,
     open_plant_link,
 )
+from hexlink.companion.mission_start import MissionStarter
 from hexlink.control.omni import DEFAULT_ATTITUDE_TOLERANCE_RAD
 from hexlink.control.route import build_route
+from hexlink.controllers import check_controller, default_controller
 from hexlink.errors import UserError
 from hexlink.flight_plan import PlanKind, VehicleProtocol, Waypoint
 from hexlink.link import DEFAULT_HOST, GCS_PORT
@@ -67,6 +68,9 @@ from hexlink.navigation import flown_mission
 from hexlink.params import Params
 from hexlink.state import VehicleState
 from hexlink.tlog import TlogWriter
+from sim import aero_options
+from sim.closed_loop import RunConfig, RunResult
+from sim.flight_judge import FlightJudge
 
 if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)
     from typing_extensions import Self
@@ -187,10 +191,10 @@ class _Flight:
     the rules and the trace."""
 
     total: int
-    config: object  # sim.closed_loop.RunConfig
+    config: RunConfig
     omni: bool
     progress: Callable[[float, int, int], None] | None
-    judge: object = None  # sim.flight_judge.FlightJudge
+    judge: FlightJudge | None = None
     started: bool = False
     refusal: str | None = None
     refused: bool = False
@@ -210,7 +214,7 @@ class _MissionRun:
         self.vehicle = vehicle
         self.mission = mission
         self.flight = flight
-        vehicle.load_mission(mission)
+        self.starter = MissionStarter(vehicle, mission)
 
     def on_state(self, state: VehicleState, now_s: float) -> None:
         f = self.flight
@@ -219,11 +223,9 @@ class _MissionRun:
         if f.wall0 is None:
             f.wall0 = time.perf_counter()
         if not f.started:
-            # The vehicle arms only with a valid state: let it see this one first, so that the
-            # mission starts at this very state (t = 0, as in-process) and not a period later.
-            self.vehicle.observe(state, [0.0] * 6, None, now_s)
-            f.refusal = self.vehicle.arm(now_s) or self.vehicle.start_mission(now_s)
-            f.started = f.refusal is None
+            self.starter(state, now_s)  # at this very state (t = 0, as in-process)
+            f.refusal = self.starter.refusal
+            f.started = self.starter.started
             if not f.started and state.time_s > _START_WITHIN_S:
                 f.refused = True
                 self._stop_clock()
@@ -236,8 +238,6 @@ class _MissionRun:
         if f.finished or record.info is None or record.plan.kind != PlanKind.MISSION:
             return
         if f.judge is None:
-            from sim.flight_judge import FlightJudge  # lazy: hexlink never imports sim at import
-
             controller = record.controller
             f.judge = FlightJudge(controller.route, f.total, f.config, omni=f.omni,
                                   timed_s=getattr(controller, "timed_s", None),
@@ -252,14 +252,11 @@ class _MissionRun:
         f.wall_s = time.perf_counter() - (f.wall0 or time.perf_counter())
 
 
-def _result(flight: _Flight):
+def _result(flight: _Flight) -> RunResult:
     """The :class:`sim.closed_loop.RunResult` of the SITL flight, by the judge's rules."""
-    from sim import flight_judge
-
     judge = flight.judge
     if judge is None:  # no control step of the mission was taken
-        judge = flight_judge.FlightJudge(build_route((0.0, 0.0, 0.0), ()), flight.total, flight.config,
-                                         omni=flight.omni)
+        judge = FlightJudge(build_route((0.0, 0.0, 0.0), ()), flight.total, flight.config, omni=flight.omni)
     return judge.result(flight.wall_s)
 
 
@@ -267,7 +264,7 @@ def _result(flight: _Flight):
 class SitlRun:
     """A finished SITL flight: the :class:`sim.closed_loop.RunResult` and the link figures."""
 
-    result: object
+    result: RunResult
     plant_status: int | None
     link: dict
 
@@ -280,7 +277,7 @@ def fly_sitl(
     options: SitlOptions = SitlOptions(),
     *,
     progress: Callable[[float, int, int], None] | None = None,
-    config=None,
+    config: RunConfig | None = None,
     should_stop: Callable[[], bool] = lambda: False,
     vehicle: VehicleProtocol | None = None,
 ) -> SitlRun:
@@ -290,8 +287,6 @@ def fly_sitl(
     limits and sample rate as the in-process runner. Raises :class:`SitlError` if the plant
     cannot start or dies, :class:`UserError` for a port in use.
     """
-    from sim.closed_loop import RunConfig
-
     omni = isinstance(airframe, OmniHexParams)
     controller = controller or default_controller(airframe)
     check_controller(airframe, controller)
@@ -304,13 +299,14 @@ def fly_sitl(
     with contextlib.ExitStack() as stack:
         gcs, plant_link, log, plant = _open_pair(stack, airframe_name, options)
         address = plant.start()
-        companion = Companion(vehicle, airframe, controller, airframe_name=airframe_name, plant_link=plant_link, plant_address=address,
-                              gcs_link=gcs, log=log, on_state=hooks.on_state, on_step=hooks.on_step)
-        _fly(companion, plant, flight, should_stop)
+        loop = CompanionLoop.build(vehicle, airframe, controller, airframe_name=airframe_name,
+                                   plant_link=plant_link, plant_address=address, gcs_link=gcs, log=log,
+                                   on_state=hooks.on_state, on_step=hooks.on_step)
+        _fly(loop, plant, flight, should_stop)
         status = plant.stop()
         link = {"plant_link_bad_packets": plant_link.counters.bad_packets,
                 "gcs_link_bad_packets": gcs.counters.bad_packets,
-                "states_received": companion.states_received}
+                "states_received": loop.core.states_received}
     return SitlRun(_result(flight), status, link)
 
 
@@ -363,23 +359,24 @@ def _waypoints(mission: Mission, omni: bool, params: Params) -> tuple[Waypoint, 
                          minimum_waypoints=1 if omni else 2)
 
 
-def _fly(companion: Companion, plant: PlantProcess, flight: _Flight, should_stop: Callable[[], bool]) -> None:
+def _fly(loop: CompanionLoop, plant: PlantProcess, flight: _Flight, should_stop: Callable[[], bool]) -> None:
     """Run the companion until the flight ends; the plant dying or going silent ends it too."""
     freeze_startup_objects()
+    core = loop.core
     first_deadline = time.monotonic() + _PLANT_START_S
     silent_since: float | None = None
     while not flight.finished:
         if should_stop():
             raise KeyboardInterrupt
-        companion.run_once(0.05)
-        if not companion.plant_silent:
+        loop.run_once(0.05)
+        if not core.plant_silent:
             silent_since = None
             continue
         now = time.monotonic()
         status = plant.exit_status()
         if status is not None:
             raise SitlError(f"the plant process ended unexpectedly (exit status {status})")
-        if companion.states_received == 0:
+        if core.states_received == 0:
             if now > first_deadline:
                 raise SitlError(f"the plant did not send a state within {_PLANT_START_S:.0f} s")
             continue
@@ -402,15 +399,15 @@ def serve_sitl(airframe: Airframe, airframe_name: str, controller: str | None, o
     with contextlib.ExitStack() as stack:
         gcs, plant_link, log, plant = _open_pair(stack, airframe_name, options)
         address = plant.start()
-        companion = Companion(vehicle, airframe, controller, airframe_name=airframe_name, plant_link=plant_link, plant_address=address,
-                              gcs_link=gcs, log=log)
+        loop = CompanionLoop.build(vehicle, airframe, controller, airframe_name=airframe_name,
+                                   plant_link=plant_link, plant_address=address, gcs_link=gcs, log=log)
         freeze_startup_objects()
         host, port = gcs.address
         signed = ", signed" if options.signing_key is not None else ""
         print(f"hexlink sitl: {airframe.kind} with {controller}, plant at {address[0]}:{address[1]}, "
               f"ground stations on {host}:{port}{signed} (Ctrl-C to stop)", file=sys.stderr, flush=True)
         while not should_stop():
-            companion.run_once(0.05)
+            loop.run_once(0.05)
             status = plant.exit_status()
             if status is not None:
                 raise SitlError(f"the plant process ended unexpectedly (exit status {status})")
@@ -443,14 +440,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="MAVLink 2 signing: a file holding the passphrase (key = its SHA-256, as MAVProxy's); "
                              "everything sent is signed, unsigned changing messages are refused")
     add_flight_output_arguments(parser)
-    from sim import aero_options  # the plant's wind and velocity-product options
-
-    aero_options.add_arguments(parser)
+    aero_options.add_arguments(parser)  # the plant's wind and velocity-product options
 
 
 def _options(args: argparse.Namespace, airframe: Airframe) -> SitlOptions:
-    from sim import aero_options  # the plant's options, handed on to it
-
     if isinstance(airframe, OmniHexParams):
         aero_options.refuse_for_omni(args)
     plant_args = tuple(aero_options.plant_argv(args))
@@ -471,7 +464,7 @@ def _options(args: argparse.Namespace, airframe: Airframe) -> SitlOptions:
 
 
 def run(args: argparse.Namespace) -> int:
-    airframe = load_airframe_or_fail(args.airframe)
+    airframe = load_airframe(args.airframe)
     options = _options(args, airframe)
     stop = {"now": False}
 
@@ -492,7 +485,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _fly_command(args, airframe: Airframe, options: SitlOptions, should_stop) -> int:
     from hexlink.mission.files import load_mission
-    from sim.closed_loop import RunConfig
 
     mission = load_mission(args.mission)
     controller = args.controller or default_controller(airframe)
@@ -509,7 +501,7 @@ def _fly_command(args, airframe: Airframe, options: SitlOptions, should_stop) ->
     return 0 if result.status.value == "completed" else 1
 
 
-def _summary_text(result, args, controller: str, options: SitlOptions) -> str:
+def _summary_text(result: RunResult, args, controller: str, options: SitlOptions) -> str:
     """The lines ``hexsim run`` prints, plus how the pair ran."""
     o = result.offset
     offset = "n/a" if o is None else f"mean {o.mean:.3f} m, std {o.std:.3f} m, max {o.max:.3f} m"
