@@ -15,7 +15,7 @@ COMMANDS = [
                "holds, and draw the path, offset, attitude and motor thrusts."),
     Subcommand("replay", "hexlink.replay", "replay a hexlink flight log through its controller and compare"),
     Subcommand("companion", "hexlink.companion.command", "run the companion: plant link, vehicle, controller, GCS link"),
-    Subcommand("sitl", "sim.sitl", "fly the plant and the companion together (two processes)"),
+    Subcommand("sitl", "sim.sitl_command", "fly the plant and the companion together (two processes)"),
     Subcommand("mission", "hexlink.gcs_commands", "upload, download or clear the vehicle's mission",
                "Upload a .plan or QGC WPL mission file to the vehicle, download its mission "
                "to a file, or clear it, over MAVLink."),

@@ -11,7 +11,6 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
 from hexlink.errors import HexlinkError
 
@@ -19,19 +18,9 @@ __all__ = [
     "Subcommand",
     "add_flight_output_arguments",
     "clear_progress",
-    "console_command",
     "run_cli",
     "show_progress",
 ]
-
-
-def console_command(script: str, module: str) -> list[str]:
-    """The command line that starts console script ``script`` (``hexlink``, ``hexsim``) in a
-    new process: the one installed beside this interpreter, or ``python -m module`` where
-    there is none. Not ``-m`` always: run from a checkout, that imports the checkout's
-    packages instead of the installed ones this process uses."""
-    exe = Path(sys.executable).with_name(script)
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
 
 
 def add_flight_output_arguments(parser: argparse.ArgumentParser) -> None:

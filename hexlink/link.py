@@ -56,11 +56,15 @@ __all__ = [
     "LinkError",
     "MessageLayout",
     "Packet",
+    "Poller",
     "UdpEndpoint",
     "frame_size",
+    "free_udp_port",
     "mavlink",
     "parse_address",
     "resigned",
+    "resolve_ipv4",
+    "wait_readable",
 ]
 
 DEFAULT_HOST = "127.0.0.1"
@@ -114,6 +118,45 @@ def parse_address(text: str, default_host: str = DEFAULT_HOST) -> Address:
     if not 0 <= number <= 65535:
         raise LinkError(f"{text!r} is not an address: expected HOST:PORT with a port 0-65535")
     return (host or default_host, number)
+
+
+def resolve_ipv4(host: str, port: int) -> Address:
+    """``(numeric IPv4 address, port)`` of ``host`` (a name or an address), as datagrams'
+    source addresses carry it; :class:`LinkError` in one sentence if it does not resolve."""
+    try:
+        found = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
+    except (OSError, UnicodeError):
+        raise LinkError(f"{host!r} is not an IPv4 address or a known host name") from None
+    return str(found[0][4][0]), port
+
+
+def free_udp_port(host: str = DEFAULT_HOST) -> int:
+    """A UDP port on ``host`` that was free a moment ago (for tools that must name a port
+    before the program that binds it starts; a race is possible, as with any such port)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind((host, 0))
+        return int(sock.getsockname()[1])
+
+
+def wait_readable(fileno: int, timeout_s: float) -> bool:
+    """True once ``fileno`` (a socket or a pipe) has data to read, False after ``timeout_s``."""
+    ready, _, _ = select.select([fileno], [], [], max(0.0, timeout_s))
+    return bool(ready)
+
+
+class Poller:
+    """Waits on several endpoints at once (one poll object, built once): the companion's loop
+    over its plant and ground-station links."""
+
+    def __init__(self, endpoints: Collection[UdpEndpoint]):
+        self._poll = select.poll()
+        self._by_fd = {endpoint.fileno(): endpoint for endpoint in endpoints}
+        for fd in self._by_fd:
+            self._poll.register(fd, select.POLLIN)
+
+    def wait(self, timeout_s: float) -> list[UdpEndpoint]:
+        """The endpoints with datagrams waiting, after at most ``timeout_s``."""
+        return [self._by_fd[fd] for fd, _ in self._poll.poll(max(0.0, timeout_s) * 1000.0)]
 
 
 class UdpEndpoint:

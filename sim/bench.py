@@ -157,10 +157,10 @@ def mission_upload_benchmarks(quick: bool = False) -> dict:
     """1000 MISSION_ITEM_INT over UDP to a served SITL pair (``serve_sitl`` in a thread, the
     plant in its process), uploaded by the ``hexlink mission upload`` client; items per
     second of wall time from MISSION_COUNT to the final ACK (quick: 200 items)."""
-    import socket
     import threading
 
     from hexlink.gcs_client import GcsClient
+    from hexlink.link import free_udp_port
     from hexlink.mission.items import (
         MAV_CMD_NAV_WAYPOINT,
         MAV_FRAME_GLOBAL_RELATIVE_ALT,
@@ -172,9 +172,7 @@ def mission_upload_benchmarks(quick: bool = False) -> dict:
     lat, lon = 47.397742, 8.545594
     items = [MissionItem(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL_RELATIVE_ALT, lat + 1e-5 * (i % 100),
                          lon + 1e-5 * (i // 100), 5.0) for i in range(count)]
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # a free port for the GCS link
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    port = free_udp_port()  # for the GCS link
     stop = threading.Event()
     errors: list[BaseException] = []
 

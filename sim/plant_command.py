@@ -16,12 +16,11 @@ import gc
 import math
 import os
 import signal
-import socket
 import sys
 
 from hexlink.airframe import load_airframe
 from hexlink.errors import UserError
-from hexlink.link import DEFAULT_HOST, PLANT_PORT, Address, UdpEndpoint
+from hexlink.link import DEFAULT_HOST, PLANT_PORT, Address, LinkError, UdpEndpoint, resolve_ipv4
 from hexlink.signing import load_signing_key
 from sim import aero_options
 from sim.plant import DEFAULT_HOME, DEFAULT_REPAIR_AFTER_S, PlantServer, serve
@@ -94,10 +93,9 @@ def parse_companion(text: str | None) -> Address | None:
         raise UserError(f"--companion {text!r} is not HOST:PORT with a port 1-65535 (such as 127.0.0.1:14540)")
     try:
         # Compared with datagrams' source addresses, which are numeric IPv4.
-        found = socket.getaddrinfo(host, number, socket.AF_INET, socket.SOCK_DGRAM)
-    except (OSError, UnicodeError):
-        raise UserError(f"--companion {text!r}: {host!r} is not an IPv4 address or a known host name") from None
-    return str(found[0][4][0]), number
+        return resolve_ipv4(host, number)
+    except LinkError as exc:
+        raise UserError(f"--companion {text!r}: {exc}") from None
 
 
 def _or_orphaned(should_stop):

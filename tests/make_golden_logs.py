@@ -51,7 +51,6 @@ from pathlib import Path
 import numpy as np
 
 from hexlink.airframe import OmniHexParams, load_airframe
-from hexlink.cli_support import console_command
 from hexlink.companion.core import CompanionCore, Link, Send, StepRecord
 from hexlink.companion.mission_start import MissionStarter
 from hexlink.flight_plan import PlanKind
@@ -65,6 +64,7 @@ from hexlink.mission.items import (
     Mission,
     MissionItem,
 )
+from hexlink.scripts import console_command
 from hexlink.state import VehicleState
 from hexlink.tlog import TlogWriter
 from hexlink.vehicle import Vehicle

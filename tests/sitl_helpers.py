@@ -19,8 +19,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hexlink.cli_support import console_command
 from hexlink.link import UdpEndpoint, mavlink
+from hexlink.scripts import console_command
 from hexlink.state import VehicleState
 
 if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)

@@ -2,7 +2,7 @@
 :class:`~hexlink.companion.core.CompanionCore`.
 
 All the companion's rules are the core's; this loop only waits on both sockets at once
-(one ``select.poll``), hands what arrived to the core, sends what the core returns on the
+(one :class:`hexlink.link.Poller`), hands what arrived to the core, sends what the core returns on the
 link it names, and runs the core's timers after every wake-up. A flood of datagrams must
 not starve the timers (heartbeats, silence): at most ``_MAX_DATAGRAMS_PER_PASS`` per link
 are read in one pass, the rest waits for the next.
@@ -11,12 +11,11 @@ are read in one pass, the rest waits for the next.
 from __future__ import annotations
 
 import gc
-import select
 import time
 from collections.abc import Callable
 
 from hexlink.companion.core import CompanionCore, Link, Send
-from hexlink.link import DEFAULT_HOST, QGC_PORT, UdpEndpoint, mavlink
+from hexlink.link import DEFAULT_HOST, QGC_PORT, Poller, UdpEndpoint, mavlink
 
 __all__ = ["CompanionLoop", "freeze_startup_objects", "open_gcs_link", "open_plant_link"]
 
@@ -61,11 +60,7 @@ class CompanionLoop:
         self.plant_link = plant_link
         self.gcs_link = gcs_link
         self._wall = wall_clock
-        self._poll = select.poll()
-        self._plant_fd = plant_link.fileno()
-        self._poll.register(self._plant_fd, select.POLLIN)
-        if gcs_link is not None:
-            self._poll.register(gcs_link.fileno(), select.POLLIN)
+        self._poller = Poller([plant_link] if gcs_link is None else [plant_link, gcs_link])
 
     @classmethod
     def build(cls, vehicle, airframe, controller_name: str | None = None, *, plant_link: UdpEndpoint,
@@ -90,12 +85,9 @@ class CompanionLoop:
         core = self.core
         wall = self._wall()
         timeout = min(max_wait_s, max(0.0, core.next_timer_wall_s - wall))
-        plant_ready = gcs_ready = False
-        for fd, _ in self._poll.poll(timeout * 1000.0):
-            if fd == self._plant_fd:
-                plant_ready = True
-            else:
-                gcs_ready = True
+        ready = self._poller.wait(timeout)
+        plant_ready = self.plant_link in ready
+        gcs_ready = self.gcs_link is not None and self.gcs_link in ready
         if plant_ready:
             self._drain_plant()
         if gcs_ready:

@@ -1,0 +1,129 @@
+"""``hexlink sitl``'s command line: options, the mission flight's summary, serving until Ctrl-C.
+
+The launcher itself (the plant process, the companion, the judge) is :mod:`sim.sitl`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+
+from hexlink.airframe import Airframe, OmniHexParams, load_airframe
+from hexlink.cli_support import add_flight_output_arguments, clear_progress, show_progress
+from hexlink.controllers import default_controller
+from hexlink.errors import UserError
+from hexlink.link import DEFAULT_HOST, GCS_PORT
+from sim import aero_options
+from sim.closed_loop import RunConfig, RunResult
+from sim.sitl import SitlOptions, fly_sitl, serve_sitl
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("mission", metavar="MISSION", nargs="?",
+                        help="mission file (.plan or QGC WPL 110) to fly; without one, serve ground stations")
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--lockstep", action="store_true",
+                      help="the plant waits for each answer: deterministic, as fast as the pair can go")
+    mode.add_argument("--speed", type=float, default=1.0, metavar="F", help="real time times F (default: 1)")
+    parser.add_argument("--airframe", default="planar-hex",
+                        help="planar-hex, omni-hex or a path to an airframe .toml (default: %(default)s)")
+    parser.add_argument("--controller", default=None,
+                        help="lelkov or path (planar-hex; default path), lyapunov or lyapunov-di (omni-hex)")
+    parser.add_argument("--drop", type=float, default=0.0, metavar="P",
+                        help="the plant loses each datagram in and out with probability P")
+    parser.add_argument("--seed", type=int, default=None, metavar="N", help="seed of --drop's draws")
+    parser.add_argument("--log", metavar="FILE.tlog", help="record both links to FILE.tlog")
+    parser.add_argument("--gcs-port", type=int, default=GCS_PORT, metavar="N",
+                        help="UDP port for ground stations on 127.0.0.1 (default: %(default)s)")
+    parser.add_argument("--gcs-bind", default=DEFAULT_HOST, metavar="HOST",
+                        help="address the GCS port listens on (default: %(default)s; 0.0.0.0 for "
+                             "ground stations on other machines)")
+    parser.add_argument("--signing-key", metavar="FILE",
+                        help="MAVLink 2 signing: a file holding the passphrase (key = its SHA-256, as MAVProxy's); "
+                             "everything sent is signed, unsigned changing messages are refused")
+    add_flight_output_arguments(parser)
+    aero_options.add_arguments(parser)  # the plant's wind and velocity-product options
+
+
+def _options(args: argparse.Namespace, airframe: Airframe) -> SitlOptions:
+    if isinstance(airframe, OmniHexParams):
+        aero_options.refuse_for_omni(args)
+    plant_args = tuple(aero_options.plant_argv(args))
+    if not (math.isfinite(args.speed) and args.speed > 0.0):
+        raise UserError("--speed must be a positive number")
+    if not 0.0 <= args.drop < 1.0:
+        raise UserError("--drop must be a probability in [0, 1)")
+    if args.max_time is not None and not (math.isfinite(args.max_time) and args.max_time > 0.0):
+        raise UserError("--max-time must be a positive number of seconds")
+    key = None
+    if args.signing_key:
+        from hexlink.signing import load_signing_key
+
+        key = load_signing_key(args.signing_key)
+    return SitlOptions(lockstep=args.lockstep, speed=args.speed, drop=args.drop, seed=args.seed,
+                       gcs_port=args.gcs_port, gcs_bind=args.gcs_bind, signing_key=key, log_path=args.log,
+                       extra_plant_args=plant_args)
+
+
+def run(args: argparse.Namespace) -> int:
+    airframe = load_airframe(args.airframe)
+    options = _options(args, airframe)
+    stop = {"now": False}
+
+    def on_signal(signum, frame) -> None:
+        stop["now"] = True
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        if args.mission is None:
+            serve_sitl(airframe, args.airframe, args.controller, options, lambda: stop["now"])
+            print("hexlink sitl: stopped", file=sys.stderr)
+            return 0
+        return _fly_command(args, airframe, options, lambda: stop["now"])
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def _fly_command(args, airframe: Airframe, options: SitlOptions, should_stop) -> int:
+    from hexlink.mission.files import load_mission
+
+    mission = load_mission(args.mission)
+    controller = args.controller or default_controller(airframe)
+
+    run_ = fly_sitl(mission, airframe, args.airframe, controller, options,
+                    progress=None if args.json else show_progress, config=RunConfig(max_time_s=args.max_time),
+                    should_stop=should_stop)
+    result = run_.result
+    if args.json:
+        print(json.dumps(result.summary_dict()))
+    else:
+        clear_progress()
+        print(_summary_text(result, args, controller, options))
+    return 0 if result.status.value == "completed" else 1
+
+
+def _summary_text(result: RunResult, args, controller: str, options: SitlOptions) -> str:
+    """The lines ``hexsim run`` prints, plus how the pair ran."""
+    o = result.offset
+    offset = "n/a" if o is None else f"mean {o.mean:.3f} m, std {o.std:.3f} m, max {o.max:.3f} m"
+    mode = "lockstep" if options.lockstep else f"real time x{options.speed:g}"
+    if options.drop:
+        mode += f", {100 * options.drop:g} % of datagrams dropped"
+    lines = [
+        f"{args.mission}: {result.status.value} ({result.reason})",
+        f"  controller      {controller} on {args.airframe}",
+        f"  waypoints       {result.waypoints_reached} of {result.waypoints_total}",
+        f"  flight time     {result.flight_time_s:.2f} s",
+        f"  offset          {offset}",
+        f"  motor thrust    {result.thrust_min_n:.2f} .. {result.thrust_max_n:.2f} N",
+        f"  wall time       {result.wall_s:.2f} s ({result.realtime_factor:.1f}x real time, two processes, {mode})",
+    ]
+    if options.log_path:
+        lines.append(f"  log             {options.log_path}")
+    return "\n".join(lines)
