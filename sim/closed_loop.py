@@ -55,9 +55,11 @@ __all__ = [
 class PlantStart:
     """Where a run starts: ``step`` physics steps after t = 0 (so sim time is ``step / physics
     rate`` exactly, as the plant counts it) with the plant in ``state``. The default start
-    is step 0, landed at home; a run's ``end_step`` and ``end_plant_state`` give the start
-    of a run that goes on from where it ended (a mode switch: the vehicle's new plan is a
-    new route and a new controller from the state it is in, as the companion rebuilds)."""
+    is step 0, landed at home. A run's ``end_step`` and ``end_plant_state`` are where its
+    plant is one control period after its last step (under that step's thrusts), which is
+    where the SITL pair's plant is when the vehicle's next plan starts; :meth:`after` gives
+    the start of a run that goes on from there (a mode switch: a new route and a new
+    controller from the state the vehicle is in, as the companion rebuilds at a new epoch)."""
 
     step: int
     state: tuple[float, ...]
@@ -105,9 +107,13 @@ def _fly(
             break
         disturbance = noise.sample() if noise is not None else None
         thrusts, memory, info = controller.step(state, memory, disturbance)
-        if judge.on_step(state, thrusts, info):
-            break
+        ended = judge.on_step(state, thrusts, info)
         x = hooks.step(t, x, thrusts, ratio)
+        if ended:
+            # The run's figures are final; the plant state one period on, under the last
+            # thrusts, is where the pair's plant is when the vehicle's next plan starts.
+            steps += ratio
+            break
         steps += ratio
         t = steps * dt
     result = judge.result(time.perf_counter() - wall0)
