@@ -3,7 +3,7 @@
 The plant (``sim/plant.py``, or another simulator speaking PX4's HIL messages) sends one
 datagram per state, ODOMETRY then HIL_STATE_QUATERNION; the companion answers each new
 state with one HIL_ACTUATOR_CONTROLS stamped with the state's ``time_usec``, and sends a
-HEARTBEAT at 1 Hz so that the plant knows where to send (MAVLINK.md "Plant link").
+HEARTBEAT at 1 Hz so that the plant knows where to send (docs/plant-link.md).
 
 * :func:`state_from_odometry`: ODOMETRY (wire order, :data:`ODOMETRY_LAYOUT`) -> the
   :class:`~hexlink.state.VehicleState` every controller reads;

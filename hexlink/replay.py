@@ -1,5 +1,5 @@
 """``hexlink replay``: fly a recorded flight's plant states through the controller again and
-compare its outputs with the ones recorded (determinism and regression, DESIGN.md section 8).
+compare its outputs with the ones recorded (determinism and regression, docs/plant-link.md#logs).
 
 The log must be a hexlink flight log (:mod:`hexlink.log_preamble`): its preamble says which
 airframe, control law, rate and gains were flown, and its plan markers say what each

@@ -1,6 +1,6 @@
 """Telemetry logs (``.tlog``): write them, read them robustly, pull a flight out of them.
 
-Layout (DESIGN.md section 8), as MAVProxy writes and pymavlink's ``mavutil`` reads: a file
+Layout (docs/plant-link.md#logs), as MAVProxy writes and pymavlink's ``mavutil`` reads: a file
 is a sequence of records, each an 8-byte big-endian unsigned timestamp in microseconds
 (UNIX time for ground stations, plant time for hexlink SITL) followed by one raw MAVLink
 v1 (0xFE) or v2 (0xFD) packet. There is no file header and no record length: a packet's

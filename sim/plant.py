@@ -1,4 +1,4 @@
-"""The MAVLink plant server: the physics on the far side of the plant link (DESIGN.md 4).
+"""The MAVLink plant server: the physics on the far side of the plant link (docs/plant-link.md).
 
 :class:`PlantServer` is sans-socket: it takes received packets and the wall time and
 returns datagrams to send, so every rule below is testable without sleeping. :func:`serve`
@@ -27,7 +27,7 @@ nobody else.
   counted (``unsigned_refused``), said once per source, and ignored. A signed packet from a
   foreign source is foreign.
 
-Protocol (DESIGN.md section 4)
+Protocol (docs/plant-link.md)
 ------------------------------
 * In: HIL_ACTUATOR_CONTROLS, ``controls[0..5]`` = thrust / thrust_max (0..1 planar,
   -1..1 omni), ``mode`` bit MAV_MODE_FLAG_SAFETY_ARMED (clear: motors off), ``flags`` bit 0

@@ -1,5 +1,5 @@
 """Regenerate the golden flight logs in ``tests/data`` and their expected JSON: the one
-script that makes them (STYLE.md, pyulog's habit).
+script that makes them (docs/architecture.md#style, pyulog's habit).
 
 Run from anywhere::
 

@@ -5,7 +5,7 @@ the omni controller (:mod:`hexlink.control.omni`) each decide for themselves whe
 vehicle has *arrived* at its current waypoint:
 
 * ``lelkov``: inside the acceptance radius or past the plane through the vertex normal to
-  the leg (seed 000, erratum 14 of DESIGN.md section 6: :func:`reached`);
+  the leg (seed 000, erratum 14, docs/errata.md: :func:`reached`);
 * ``path``: its reference point has passed the vertex (a zero-length leg: the vehicle is
   inside the radius), and the vehicle is within ``max_lag_m`` of the reference, holding or
   not; its last waypoint without a hold counts as for ``lelkov``;

@@ -7,8 +7,8 @@ Commands
 Each mission item is a pose: a position and an attitude (roll/pitch/yaw of
 MAV_CMD_WAYPOINT_USER_1; NAV_WAYPOINT items keep roll = pitch = 0). As in the paper
 (Section 4) the pose is commanded as a step with zero linear and angular velocity,
-``x_bar^j = (w^j, 0_6)``. Optionally (``smoothing_s``; off by default, DESIGN.md seed 001
-item 8) the step is replaced by a minimum-jerk move of that duration from the previous
+``x_bar^j = (w^j, 0_6)``. Optionally (``smoothing_s``; off by default, docs/errata.md#seed-001
+erratum 8) the step is replaced by a minimum-jerk move of that duration from the previous
 command, with the matching velocity and acceleration feed-forward (eq. 25's ``v_bar_dot``,
 eq. 28's ``w_bar`` and ``w_bar_dot``), so the force does not jump at the switch.
 

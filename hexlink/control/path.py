@@ -11,7 +11,7 @@ vehicle track it:
    ``corner_velocity_jump_mps`` at the vertex: ``2 v sin(angle / 2) <= jump``.
 3. The reference velocity follows that target with bounded acceleration and jerk (the
    time-optimal jerk-limited approach), so commands never step: steps drive thrust
-   negative at waypoint switches (DESIGN.md section 6).
+   negative at waypoint switches (docs/errata.md#seed-000).
 4. Feed-forward through the inverse of the locomotion loop's linearised velocity response
    (:func:`velocity_response_inverse`): command ``v_ref + c1 a_ref + c2 jerk_ref`` so that
    the vehicle's velocity, not the command, follows the reference. This is what the seed's

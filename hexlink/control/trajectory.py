@@ -1,5 +1,5 @@
 """Seed 000 trajectory loop (``lelkov``): PD on the waypoint error with relative velocity
-limits (eqs. 6-7), the errata of DESIGN.md section 6 applied:
+limits (eqs. 6-7), the errata of docs/errata.md#seed-000 applied:
 
 * 11 - eq. 6's heading output is a rate; it is integrated into a heading reference, and
   every heading error is wrapped to [-pi, pi).

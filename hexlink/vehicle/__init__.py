@@ -46,7 +46,7 @@ How a runner (the companion) drives it
 - The runner's own commands (``arm``, ``start_mission``, ``load_mission``...) answer at once;
   what they say goes out with the next ``handle``, ``tick`` or ``observe``.
 
-Decisions the specification left open (MAVLINK.md, DESIGN.md)
+Decisions the specification left open (docs/mavlink.md)
 ---------------------------------------------------------------
 - Modes are PX4's AUTO sub modes only; the vehicle boots in AUTO.LOITER ("Hold"), which
   on the ground means "armed, motors idle, waiting". Other main modes are DENIED.
