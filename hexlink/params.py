@@ -388,10 +388,10 @@ class Params:
             value = float(value)
         except (TypeError, ValueError):
             value = math.nan
-        reason = spec.problem(value)
-        if reason is not None:
-            self.events.append(ParamRefused(name, reason))
-            return reason
+        problem = spec.problem(value)
+        if problem is not None:
+            self.events.append(ParamRefused(name, problem))
+            return problem
         if value != self._values[name]:
             self._values[name] = value
             self.version += 1

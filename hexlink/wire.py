@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import struct
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from fastcrc import crc16
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -130,7 +130,7 @@ class MessageLayout:
     arrays flattened).
     """
 
-    def __init__(self, msgclass):
+    def __init__(self, msgclass: Any) -> None:  # a pymavlink message class
         self.msgid: int = msgclass.id
         self.name: str = msgclass.msgname
         self.struct: struct.Struct = msgclass.unpacker
