@@ -13,9 +13,11 @@ import sys
 from collections.abc import Sequence
 
 from hexlink.errors import HexlinkError
+from hexlink.link import DEFAULT_HOST, GCS_PORT
 
 __all__ = [
     "Subcommand",
+    "add_companion_arguments",
     "add_flight_output_arguments",
     "clear_progress",
     "run_cli",
@@ -29,6 +31,26 @@ def add_flight_output_arguments(parser: argparse.ArgumentParser) -> None:
                         help="print one JSON object as the last stdout line instead of the summary")
     parser.add_argument("--max-time", type=float, metavar="S",
                         help="give up after S seconds of sim time (default: from the route length)")
+
+
+def add_companion_arguments(parser: argparse.ArgumentParser) -> None:
+    """What ``hexlink companion`` and ``hexlink sitl`` both take: the airframe and controller
+    flown, the ground-station port (on 127.0.0.1 unless ``--gcs-bind`` says otherwise),
+    signing and the log."""
+    parser.add_argument("--airframe", default="planar-hex",
+                        help="planar-hex, omni-hex or a path to an airframe .toml (default: %(default)s)")
+    parser.add_argument("--controller", default=None,
+                        help="lelkov or path (planar-hex; default path), lyapunov or lyapunov-di "
+                             "(omni-hex; default lyapunov)")
+    parser.add_argument("--gcs-port", type=int, default=GCS_PORT, metavar="N",
+                        help="UDP port for ground stations (default: %(default)s)")
+    parser.add_argument("--gcs-bind", default=DEFAULT_HOST, metavar="HOST",
+                        help="address the GCS port listens on (default: %(default)s; 0.0.0.0 for "
+                             "ground stations on other machines)")
+    parser.add_argument("--signing-key", metavar="FILE",
+                        help="MAVLink 2 signing: a file holding the passphrase (key = its SHA-256, as "
+                             "MAVProxy's); everything sent is signed, unsigned changing messages are refused")
+    parser.add_argument("--log", metavar="FILE.tlog", help="record both links to FILE.tlog")
 
 
 def show_progress(t_s: float, reached: int, total: int) -> None:

@@ -12,10 +12,14 @@ import signal
 import sys
 
 from hexlink.airframe import Airframe, OmniHexParams, load_airframe
-from hexlink.cli_support import add_flight_output_arguments, clear_progress, show_progress
+from hexlink.cli_support import (
+    add_companion_arguments,
+    add_flight_output_arguments,
+    clear_progress,
+    show_progress,
+)
 from hexlink.controllers import default_controller
 from hexlink.errors import UserError
-from hexlink.link import DEFAULT_HOST, GCS_PORT
 from sim import aero_options
 from sim.closed_loop import RunConfig, RunResult
 from sim.sitl import SitlOptions, fly_sitl, serve_sitl
@@ -30,22 +34,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     mode.add_argument("--lockstep", action="store_true",
                       help="the plant waits for each answer: deterministic, as fast as the pair can go")
     mode.add_argument("--speed", type=float, default=1.0, metavar="F", help="real time times F (default: 1)")
-    parser.add_argument("--airframe", default="planar-hex",
-                        help="planar-hex, omni-hex or a path to an airframe .toml (default: %(default)s)")
-    parser.add_argument("--controller", default=None,
-                        help="lelkov or path (planar-hex; default path), lyapunov or lyapunov-di (omni-hex)")
     parser.add_argument("--drop", type=float, default=0.0, metavar="P",
                         help="the plant loses each datagram in and out with probability P")
     parser.add_argument("--seed", type=int, default=None, metavar="N", help="seed of --drop's draws")
-    parser.add_argument("--log", metavar="FILE.tlog", help="record both links to FILE.tlog")
-    parser.add_argument("--gcs-port", type=int, default=GCS_PORT, metavar="N",
-                        help="UDP port for ground stations on 127.0.0.1 (default: %(default)s)")
-    parser.add_argument("--gcs-bind", default=DEFAULT_HOST, metavar="HOST",
-                        help="address the GCS port listens on (default: %(default)s; 0.0.0.0 for "
-                             "ground stations on other machines)")
-    parser.add_argument("--signing-key", metavar="FILE",
-                        help="MAVLink 2 signing: a file holding the passphrase (key = its SHA-256, as MAVProxy's); "
-                             "everything sent is signed, unsigned changing messages are refused")
+    add_companion_arguments(parser)
     add_flight_output_arguments(parser)
     aero_options.add_arguments(parser)  # the plant's wind and velocity-product options
 

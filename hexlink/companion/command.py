@@ -13,11 +13,12 @@ import signal
 import sys
 
 from hexlink.airframe import OmniHexParams, load_airframe
+from hexlink.cli_support import add_companion_arguments
 from hexlink.companion.core import make_vehicle
 from hexlink.companion.loop import CompanionLoop, open_gcs_link, open_plant_link
 from hexlink.companion.mission_start import MissionStarter
 from hexlink.controllers import check_controller, default_controller
-from hexlink.link import DEFAULT_HOST, GCS_PORT, PLANT_PORT, parse_address
+from hexlink.link import DEFAULT_HOST, PLANT_PORT, parse_address
 from hexlink.navigation import mission_to_waypoints
 from hexlink.tlog import TlogWriter
 
@@ -31,20 +32,7 @@ def _stderr(line: str) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plant", default=f"{DEFAULT_HOST}:{PLANT_PORT}", metavar="HOST:PORT",
                         help="where the plant listens (default: %(default)s)")
-    parser.add_argument("--gcs-port", type=int, default=GCS_PORT, metavar="N",
-                        help="UDP port for ground stations on 127.0.0.1 (default: %(default)s)")
-    parser.add_argument("--airframe", default="planar-hex",
-                        help="planar-hex, omni-hex or a path to an airframe .toml (default: %(default)s)")
-    parser.add_argument("--controller", default=None,
-                        help="lelkov or path (planar-hex; default path), lyapunov or lyapunov-di "
-                             "(omni-hex; default lyapunov)")
-    parser.add_argument("--gcs-bind", default=DEFAULT_HOST, metavar="HOST",
-                        help="address the GCS port listens on (default: %(default)s; 0.0.0.0 for "
-                             "ground stations on other machines)")
-    parser.add_argument("--signing-key", metavar="FILE",
-                        help="MAVLink 2 signing: a file holding the passphrase (key = its SHA-256, as "
-                             "MAVProxy's); everything sent is signed, unsigned changing messages are refused")
-    parser.add_argument("--log", metavar="FILE.tlog", help="record both links to FILE.tlog")
+    add_companion_arguments(parser)
     parser.add_argument("--mission", metavar="FILE",
                         help="fly FILE (.plan or QGC WPL 110) as soon as the plant answers, "
                              "without a ground station")
