@@ -31,6 +31,7 @@ from hexlink.wire import MessageLayout, mavlink
 
 __all__ = [
     "CONTROLS_LAYOUT",
+    "HIL_STATE_LAYOUT",
     "MOTORS",
     "ODOMETRY_ID",
     "ODOMETRY_LAYOUT",
@@ -47,6 +48,7 @@ MOTORS = 6
 ODOMETRY_ID: int = mavlink.MAVLINK_MSG_ID_ODOMETRY
 ODOMETRY_LAYOUT = MessageLayout(mavlink.MAVLink_odometry_message)
 CONTROLS_LAYOUT = MessageLayout(mavlink.MAVLink_hil_actuator_controls_message)
+HIL_STATE_LAYOUT = MessageLayout(mavlink.MAVLink_hil_state_quaternion_message)
 _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _LOCKSTEP = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 _BODY_FRD = mavlink.MAV_FRAME_BODY_FRD

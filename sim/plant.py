@@ -88,6 +88,7 @@ from dataclasses import dataclass
 
 from hexlink.airframe import Airframe, OmniHexParams, PlanarHexParams
 from hexlink.link import Address, MessageLayout, UdpEndpoint, mavlink, resigned
+from hexlink.plant_link import CONTROLS_LAYOUT, HIL_STATE_LAYOUT, ODOMETRY_LAYOUT
 from hexlink.signing import setup_signing, signing_timestamp
 from hexlink.state import VehicleState
 from sim import omni_hex, planar_hex
@@ -111,9 +112,10 @@ _HIL_ACTUATOR_CONTROLS = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
 _HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 _FRAME_NED = mavlink.MAV_FRAME_LOCAL_NED
 _NAN_COVARIANCE = (math.nan,) + (0.0,) * 20
-_ODOMETRY = MessageLayout(mavlink.MAVLink_odometry_message)
-_HIL_STATE = MessageLayout(mavlink.MAVLink_hil_state_quaternion_message)
-_CONTROLS = MessageLayout(mavlink.MAVLink_hil_actuator_controls_message)
+# The plant link's layouts, from its one codec (the companion packs and reads the same).
+_ODOMETRY = ODOMETRY_LAYOUT
+_HIL_STATE = HIL_STATE_LAYOUT
+_CONTROLS = CONTROLS_LAYOUT
 _MAX_RESEND_S = 0.25
 _MAX_LAG_PERIODS = 5  # real time: a plant this many control periods behind skips ahead
 _G0 = 9.80665  # mG of HIL_STATE_QUATERNION
