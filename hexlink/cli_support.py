@@ -13,7 +13,6 @@ import sys
 from collections.abc import Sequence
 
 from hexlink.errors import HexlinkError
-from hexlink.link import DEFAULT_HOST, GCS_PORT
 
 __all__ = [
     "Subcommand",
@@ -37,6 +36,9 @@ def add_companion_arguments(parser: argparse.ArgumentParser) -> None:
     """What ``hexlink companion`` and ``hexlink sitl`` both take: the airframe and controller
     flown, the ground-station port (on 127.0.0.1 unless ``--gcs-bind`` says otherwise),
     signing and the log."""
+    # Here, not at the top: the other commands (replay, report) must not load the link.
+    from hexlink.link import DEFAULT_HOST, GCS_PORT
+
     parser.add_argument("--airframe", default="planar-hex",
                         help="planar-hex, omni-hex or a path to an airframe .toml (default: %(default)s)")
     parser.add_argument("--controller", default=None,

@@ -33,16 +33,20 @@ B = ("127.0.0.1", 40002)
 PARAMS = PlanarHexParams()
 HOVER = PARAMS.hover_thrust_n / PARAMS.thrust_max_n
 KEY = key_from_passphrase("plant link under test")
-# Signing timestamps follow the real clock: an endpoint with a key refuses a new stream
-# more than a minute older than its own clock (MAVLink 2 signing).
-UNIX_NOW = time.time()
 _CONTROLS = MessageLayout(mavlink.MAVLink_hil_actuator_controls_message)
 _ODOMETRY = MessageLayout(mavlink.MAVLink_odometry_message)
 _ODOMETRY_ID = mavlink.MAVLINK_MSG_ID_ODOMETRY
 
 
-def _mav(key: bytes | None = None, unix_time_s: float = UNIX_NOW) -> mavlink.MAVLink:
-    """Plain pymavlink, signing set up by hand when given a key (not through hexlink)."""
+def _mav(key: bytes | None = None, unix_time_s: float | None = None) -> mavlink.MAVLink:
+    """Plain pymavlink, signing set up by hand when given a key (not through hexlink).
+
+    Signing timestamps follow the real clock (now, unless ``unix_time_s`` says otherwise):
+    an endpoint with a key refuses a new stream more than a minute older than its own clock
+    (MAVLink 2 signing), so a time taken at import would go stale in a long test run.
+    """
+    if unix_time_s is None:
+        unix_time_s = time.time()
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     if key is not None:
         mav.signing.secret_key = key
@@ -179,7 +183,8 @@ def test_a_signed_plant_takes_only_valid_fresh_signatures():
         w.close()
         w.rx = signed.rx
     plant = _plant(lockstep=True, signing_key=KEY)
-    plant.sync_signing_clock(UNIX_NOW)
+    now = time.time()
+    plant.sync_signing_clock(now)
     for w in (unsigned, forged):
         assert plant.handle(w.heartbeat(), A, 0.0) == []
     assert plant.peer is None and plant.counters.unsigned_refused == 2
@@ -190,7 +195,7 @@ def test_a_signed_plant_takes_only_valid_fresh_signatures():
     checker = _mav(KEY)
     [odometry, hil] = checker.parse_buffer(out[0][0])
     assert odometry._signed and hil._signed
-    assert signing_timestamp(UNIX_NOW) <= plant.mav.signing.timestamp
+    assert signing_timestamp(now) <= plant.mav.signing.timestamp
     # A replay of a good packet, unsigned controls: refused; signed controls: a step.
     assert plant.handle(signed.rx.parse(hello, A), A, 0.2) == []
     assert plant.handle(unsigned.controls(0, [1.0] * 6), A, 0.3) == [] and plant.steps == 0
