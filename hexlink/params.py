@@ -8,11 +8,13 @@ cast), which ground stations guess from the autopilot type and get wrong for a n
 Names are at most 16 characters (``param_id``). Where PX4 has a parameter that means the
 same thing, hexlink uses PX4's name so that ground stations find it where they look
 (MAVSDK's ``set_takeoff_altitude`` writes ``MIS_TAKEOFF_ALT``, QGroundControl's safety page
-shows ``NAV_DLL_ACT``); the controller gains get hexlink names by loop (``LOC_`` locomotion
-loop, seed 000 eqs. 8-33; ``LEL_`` seed 000's trajectory loop, eqs. 6-7; ``PATH_`` our
-path-following loop; ``LYA_`` seed 001's eq. 29 for the omni-hex airframe, one parameter
-per axis of its diagonal gains). Angles are in degrees, as ground stations show them; the gain
-builders convert to the radians the controllers use.
+shows ``NAV_DLL_ACT``). Where PX4 has none, the name is hexlink's, in PX4's group:
+``MIS_MIN_ALT`` and ``MIS_MAX_ALT`` (PX4's only altitude ceiling is its geofence's
+``GF_MAX_VER_DIST``, left free for a geofence). The controller gains get hexlink names by
+loop (``LOC_`` locomotion loop, seed 000 eqs. 8-33; ``LEL_`` seed 000's trajectory loop,
+eqs. 6-7; ``PATH_`` our path-following loop; ``LYA_`` seed 001's eq. 29 for the omni-hex
+airframe, one parameter per axis of its diagonal gains). Angles are in degrees, as ground
+stations show them; the gain builders convert to the radians the controllers use.
 
 :class:`Params` is sans-IO like the mission transfer: ``handle(msg)`` answers
 PARAM_REQUEST_LIST, PARAM_REQUEST_READ (by name or index) and PARAM_SET with PARAM_VALUE,
@@ -43,6 +45,7 @@ from hexlink.control.lyapunov import LyapunovGains
 from hexlink.control.path import PathGains
 from hexlink.control.route import DEFAULT_ACCEPTANCE_RADIUS_M
 from hexlink.control.trajectory import LelkovGains
+from hexlink.mission.feasibility import FeasibilityLimits
 from hexlink.navigation import NavSettings
 
 __all__ = [
@@ -269,6 +272,20 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
               "GCS heartbeat silence that counts as link loss"),
     ParamSpec("COM_DISARM_LAND", "mission", None, 2.0, 0.0, 60.0, "s",
               "time on the ground after a landing before the motors are disarmed"),
+    # Mission feasibility (hexlink.mission.feasibility), checked at every upload's final
+    # ACK and every mission file loaded. The distances have PX4's names, ranges and the
+    # default PX4 gave both while it refused missions by them (900 m); 0 disables either.
+    ParamSpec("MIS_DIST_1WP", "mission", None, 900.0, 0.0, 10_000.0, "m",
+              "largest horizontal distance from home to a mission's first waypoint; 0 disables"),
+    ParamSpec("MIS_DIST_WPS", "mission", None, 900.0, 0.0, 10_000.0, "m",
+              "largest horizontal distance between consecutive mission waypoints; 0 disables"),
+    # hexlink's (PX4 has none; its geofence's GF_MAX_VER_DIST is another limit): the lowest
+    # a waypoint or takeoff may be (the takeoff command's 0.5 m) and the highest any item
+    # may be (120 m, the open-category ceiling; at most the takeoff command's 500 m).
+    ParamSpec("MIS_MIN_ALT", "mission", None, 0.5, 0.0, 50.0, "m",
+              "lowest altitude above home of a mission waypoint or takeoff (hexlink's)"),
+    ParamSpec("MIS_MAX_ALT", "mission", None, 120.0, 1.0, 500.0, "m",
+              "highest altitude above home of a mission item (hexlink's)"),
 )
 
 # A gain that its dataclass no longer has is left out (tests/test_params.py checks that the
@@ -464,6 +481,15 @@ class Params:
     def nav_settings(self) -> NavSettings:
         """The mission settings in force, as :mod:`hexlink.navigation` reads them."""
         return NavSettings(self.acceptance_radius_m, self.land_speed_mps, self.return_altitude_m)
+
+    def feasibility_limits(self) -> FeasibilityLimits:
+        """What a mission is checked against (:func:`hexlink.mission.feasibility.check_mission`):
+        MIS_MIN_ALT, MIS_MAX_ALT, MIS_DIST_1WP, MIS_DIST_WPS and NAV_ACC_RAD in force."""
+        values = self._values
+        return FeasibilityLimits(
+            min_altitude_m=values["MIS_MIN_ALT"], max_altitude_m=values["MIS_MAX_ALT"],
+            first_waypoint_max_m=values["MIS_DIST_1WP"], leg_max_m=values["MIS_DIST_WPS"],
+            acceptance_radius_m=self.acceptance_radius_m)
 
     @property
     def link_loss_action(self) -> str:

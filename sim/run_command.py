@@ -23,7 +23,9 @@ from hexlink.cli_support import (
 from hexlink.control.omni import OMNI_CONTROLLERS
 from hexlink.control.planar import PLANAR_CONTROLLERS
 from hexlink.errors import UserError
+from hexlink.mission.feasibility import check_mission
 from hexlink.mission.files import load_mission
+from hexlink.mission.items import MissionError
 from hexlink.navigation import flown_mission
 from hexlink.params import Params
 from sim import aero_options
@@ -63,8 +65,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _load_waypoints(path: str, kind: str, attitude_items: bool, minimum: int):
     """The mission in ``path`` as the vehicle flies it (hexlink.navigation, as the SITL
-    pair), with the default mission settings (NAV_ACC_RAD, RTL_RETURN_ALT, MPC_LAND_SPEED)."""
-    return flown_mission(load_mission(path), Params(airframe_kind=kind).nav_settings(),
+    pair), with the default mission settings (NAV_ACC_RAD, RTL_RETURN_ALT, MPC_LAND_SPEED).
+
+    Refused (:class:`MissionError`, one sentence) unless the vehicle would take it: the
+    feasibility checks of an upload, about the file's home with the default parameters."""
+    mission = load_mission(path)
+    params = Params(airframe_kind=kind)
+    problem = check_mission(mission.items, mission.home, params.feasibility_limits())
+    if problem is not None:
+        raise MissionError(f"{path}: {problem.message}")
+    return flown_mission(mission, params.nav_settings(),
                          attitude_items=attitude_items, minimum_waypoints=minimum, name=path)
 
 

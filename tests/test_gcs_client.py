@@ -17,11 +17,14 @@ from hexlink.signing import key_from_passphrase
 from hexlink.vehicle import Mode, Vehicle
 
 MISSION_FILE = "missions/seed000_test2.plan"
+# The vehicle stands where the file was planned: a vehicle elsewhere refuses it (its first
+# waypoint would be far beyond MIS_DIST_1WP).
+FILE_HOME = (55.811, 37.5, 180.0)
 
 
 @pytest.fixture
 def server():
-    with UdpVehicleServer(Vehicle("planar-hex")) as srv:
+    with UdpVehicleServer(Vehicle("planar-hex", home=FILE_HOME)) as srv:
         yield srv
 
 
@@ -92,6 +95,10 @@ def test_mission_upload_download_and_clear(server, tmp_path, capsys):
     assert "uploaded" in capsys.readouterr().out
 
 
+def test_file_home_is_the_plans():
+    assert load_mission(MISSION_FILE).home == FILE_HOME
+
+
 def test_silent_vehicle_ends_in_one_sentence(capsys):
     to = f"127.0.0.1:{_silent_port()}"
     assert main(["arm", "--to", to, "--timeout", "0.3"]) == 2
@@ -125,7 +132,7 @@ def test_client_retries_a_lost_command_and_a_lost_count(capsys):
             return True
         return False
 
-    with UdpVehicleServer(Vehicle("planar-hex"), drop=drop) as srv:
+    with UdpVehicleServer(Vehicle("planar-hex", home=FILE_HOME), drop=drop) as srv:
         assert main(["mission", "upload", MISSION_FILE, "--to", srv.to]) == 0
         assert main(["arm", "--to", srv.to]) == 0
         with srv.lock:

@@ -76,6 +76,10 @@ def _item_float(t, seq, frame, command, x, y, z, params, mission_type):
 
 
 params4 = st.tuples(maybe_nan, maybe_nan, maybe_nan, maybe_nan)
+# Params every item takes (validate.py's sane ranges: radius up to 50 m, angles within
+# +-180 degrees, holds up to an hour).
+sane = st.one_of(st.just(math.nan), st.floats(-50, 50, width=32))
+valid_params4 = st.tuples(sane, sane, sane, sane)
 z_values = st.one_of(st.floats(-100, 500, width=32), f32)
 targets = st.sampled_from(TARGETS)
 
@@ -105,10 +109,10 @@ messages = st.one_of(count_msgs, item_int_msgs, item_float_msgs, other_msgs)
 valid_items = st.one_of(
     st.tuples(st.sampled_from([0, 3, 5, 6, 10, 11]), st.sampled_from([16, 19, 21, 22, 31000]),
               st.integers(-900000000, 900000000), st.integers(-1800000000, 1800000000),
-              st.floats(-100, 1000, width=32), params4),
+              st.floats(-100, 1000, width=32), valid_params4),
     st.tuples(st.sampled_from([1, 4]), st.sampled_from([16, 19, 21, 22, 31000]),
               st.integers(-2**31, 2**31 - 1), st.integers(-2**31, 2**31 - 1),
-              st.floats(-1000, 100, width=32), params4),
+              st.floats(-1000, 100, width=32), valid_params4),
 )
 # An answer to the vehicle's last MISSION_REQUEST_INT, so that uploads do complete: the
 # fields of an item without its seq, mostly valid, in the int or the float form.

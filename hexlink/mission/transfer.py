@@ -13,7 +13,11 @@ What ground stations need from this (MAVLINK.md, "Mission protocol, vehicle side
 
 - Upload: MISSION_COUNT -> MISSION_REQUEST_INT for 0..N-1 -> MISSION_ACK ACCEPTED. Items
   come as MISSION_ITEM_INT (x/y scaled by 1e7 in global frames, 1e4 in local frames) or as
-  legacy MISSION_ITEM (float). The committed mission changes only at the final ACCEPTED.
+  legacy MISSION_ITEM (float). Each item is validated as it arrives
+  (:func:`~hexlink.mission.validate.validate_item`); the whole mission, once the last item
+  is in, by the ``feasibility`` callable the vehicle gives (its home and parameters are
+  the vehicle's business, not the transfer's). The committed mission changes only at the
+  final ACCEPTED.
 - Download: MISSION_REQUEST_LIST -> MISSION_COUNT, then any MISSION_REQUEST_INT or
   MISSION_REQUEST is served on its own, in any order; no closing ACK is awaited.
 - Only mission_type 0 is stored; fence and rally lists are empty and refuse uploads.
@@ -41,6 +45,7 @@ __all__ = [
     "MISSION_TYPE_RALLY",
     "CurrentRequested",
     "Event",
+    "Feasibility",
     "MissionCleared",
     "MissionCommitted",
     "MissionTransfer",
@@ -91,6 +96,9 @@ class UploadFailed:
 
 Event = MissionCommitted | MissionCleared | CurrentRequested | UploadFailed
 """What :attr:`MissionTransfer.events` holds."""
+
+Feasibility = Callable[[Sequence[MissionItem]], ItemProblem | None]
+"""Whether a whole mission can be flown: None, or why not (:class:`ItemProblem`)."""
 
 _INT32_MIN = -(2**31)
 _INT32_MAX = 2**31 - 1
@@ -199,28 +207,6 @@ def item_to_message(
     )
 
 
-def _item_problem(item: MissionItem, seq: int) -> ItemProblem | None:
-    """Why an uploaded item is refused, with the result code as it goes on the wire."""
-    problem = validate_item(item, seq)
-    if problem is not None:
-        return problem
-    return _int_form_problem(item, seq)
-
-
-def _int_form_problem(item: MissionItem, seq: int) -> ItemProblem | None:
-    """Refuse a local item too far out for MISSION_ITEM_INT (about 214 km), so that every
-    stored item can be downloaded as it was sent; validate.py only checks finiteness."""
-    if item.frame not in LOCAL_FRAMES:
-        return None
-    for value, code, axis in (
-        (item.x, mavlink2.MAV_MISSION_INVALID_PARAM5_X, "x"),
-        (item.y, mavlink2.MAV_MISSION_INVALID_PARAM6_Y, "y"),
-    ):
-        if math.isfinite(value) and not _INT32_MIN <= round(value * _LOCAL_SCALE) <= _INT32_MAX:
-            return ItemProblem(seq, code, f"mission item {seq} has {axis} {value} m, beyond 214 km")
-    return None
-
-
 def _mission_type(msg: mavlink2.MAVLink_message) -> int:
     # An extension field: a MAVLink 1 sender leaves it out, which means the mission.
     return getattr(msg, "mission_type", MISSION_TYPE_MISSION)
@@ -240,6 +226,11 @@ class MissionTransfer:
     max_retries : int
         Repeats of one request before the upload is given up: with the defaults a request
         goes out at t, t+1, ..., t+5 s and the upload ends with OPERATION_CANCELLED at t+6 s.
+    feasibility : callable, optional
+        ``feasibility(items) -> ItemProblem | None``, asked about every complete mission
+        before it is committed (an upload's last item, :meth:`replace_mission`): a problem
+        refuses it with the problem's result code and sentence, and the committed mission
+        stays. None commits every mission whose items are valid.
 
     Attributes
     ----------
@@ -257,8 +248,10 @@ class MissionTransfer:
         component_id: int = 1,
         retry_s: float = 1.0,
         max_retries: int = 5,
+        feasibility: Feasibility | None = None,
     ) -> None:
         self.capacity = capacity
+        self.feasibility = feasibility
         self.system_id = system_id
         self.component_id = component_id
         self.retry_s = retry_s
@@ -340,19 +333,23 @@ class MissionTransfer:
     def replace_mission(self, items: Sequence[MissionItem]) -> list[mavlink2.MAVLink_message]:
         """Commit ``items`` exactly as given: the runner's own mission (a file flown at start-up).
 
-        Validated as an upload is, but without the MISSION_ITEM_INT round trip, whose degE7
-        would move a global waypoint by up to about 5 mm: a file flown here flies the very
-        waypoints ``hexsim run`` flies. An upload under way is cut off (its peer gets
-        OPERATION_CANCELLED, returned here). Raises :class:`MissionError` and keeps the
-        committed mission if an item is refused or the mission is over capacity.
+        Validated and checked for feasibility as an upload is, but without the
+        MISSION_ITEM_INT round trip, whose degE7 would move a global waypoint by up to about
+        5 mm: a file flown here flies the very waypoints ``hexsim run`` flies. An upload
+        under way is cut off (its peer gets OPERATION_CANCELLED, returned here). Raises
+        :class:`MissionError` (the problem's sentence) and keeps the committed mission if an
+        item is refused, the mission cannot be flown or it is over capacity.
         """
         items = tuple(items)
         if len(items) > self.capacity:
             raise MissionError(f"mission of {len(items)} items refused: hexlink holds at most {self.capacity}")
         for seq, item in enumerate(items):
-            problem = _item_problem(item, seq)
+            problem = validate_item(item, seq)
             if problem is not None:
                 raise MissionError(problem.message)
+        problem = self._infeasibility(items)
+        if problem is not None:
+            raise MissionError(problem.message)
         replies = self._supersede(_Peer(0, 0), "the vehicle's own mission")
         if not items:
             self._clear()
@@ -422,7 +419,7 @@ class MissionTransfer:
             # only ever sends the wrong item still has its upload ended in time.
             return [self._request(upload)]
         item = item_from_message(msg)
-        problem = _item_problem(item, seq)
+        problem = validate_item(item, seq)
         if problem is not None:
             return self._fail(problem.result, problem.message)
         upload.items.append(item)
@@ -468,10 +465,17 @@ class MissionTransfer:
         self.events.append(UploadFailed(result, message))
         return [_ack(upload.peer, result, upload.mission_type)]
 
+    def _infeasibility(self, items: Sequence[MissionItem]) -> ItemProblem | None:
+        return None if self.feasibility is None or not items else self.feasibility(items)
+
     def _commit(self) -> list:
-        """The last item arrived: the new mission replaces the old one, here and only here."""
+        """The last item arrived: the new mission replaces the old one, here and only here,
+        unless it cannot be flown (then the upload fails and the old one stays)."""
+        assert self._upload is not None
+        problem = self._infeasibility(self._upload.items)
+        if problem is not None:
+            return self._fail(problem.result, problem.message)
         upload, self._upload = self._upload, None
-        assert upload is not None
         self._mission = tuple(upload.items)
         self._current_seq = 0
         self.events.append(MissionCommitted(len(self._mission)))

@@ -15,7 +15,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink.airframe import AIRFRAME_NAMES
 from hexlink.flight_plan import FlightPlan, FlightProgress
-from hexlink.mission.items import Mission, MissionError
+from hexlink.mission.feasibility import check_mission
+from hexlink.mission.items import Mission, MissionError, MissionItem
 from hexlink.mission.transfer import (
     CurrentRequested,
     MissionCleared,
@@ -23,6 +24,7 @@ from hexlink.mission.transfer import (
     MissionTransfer,
     UploadFailed,
 )
+from hexlink.mission.validate import ItemProblem
 from hexlink.params import ParamRefused, Params
 from hexlink.signing import is_harmless, is_trusted
 from hexlink.state import VehicleState
@@ -111,7 +113,8 @@ class Vehicle:
         self._last_refusal_note_s = -math.inf
 
         self._outbox = Outbox()
-        self._transfer = MissionTransfer(system_id=system_id, component_id=component_id)
+        self._transfer = MissionTransfer(system_id=system_id, component_id=component_id,
+                                         feasibility=self._mission_problem)
         self._progress = MissionProgress()
         self._watch = StateWatch()
         self._land = LandDetector()
@@ -247,8 +250,9 @@ class Vehicle:
     # == direct control (the runner's own commands; replies go out with the next call) ====
 
     def load_mission(self, mission: Mission) -> None:
-        """Commit ``mission`` as if uploaded (the atomic rule included); the home follows
-        the mission's while disarmed. Raises :class:`MissionError` if it is refused."""
+        """Commit ``mission`` as if uploaded (the atomic rule and the feasibility checks
+        included); the home follows the mission's while disarmed. Raises
+        :class:`MissionError` (one sentence) if it is refused, keeping mission and home."""
         old_home = self._navigator.home
         if not self._commander.armed:
             self._navigator.set_home(mission.home)
@@ -298,6 +302,11 @@ class Vehicle:
         return self._commander.takeoff(altitude).reason
 
     # == inside ===========================================================================
+
+    def _mission_problem(self, items: Sequence[MissionItem]) -> ItemProblem | None:
+        """Whether the vehicle can fly ``items``: about its home as it is now, with its
+        parameters as they are now (the transfer asks at an upload's final ACK)."""
+        return check_mission(items, self._navigator.home, self.params.feasibility_limits())
 
     def _status(self) -> Status:
         return Status(
