@@ -4,41 +4,44 @@
 hexlink flies, finite coordinates in range, sane parameters). :func:`check_mission` then
 judges the mission the way the vehicle will fly it, about its home and with its
 parameters, as PX4's navigator does before it takes a mission (its feasibility checker:
-first waypoint within ``MIS_DIST_1WP`` of home, legs within ``MIS_DIST_WPS``, a takeoff
-high enough, waypoints not below home). It is pure: items, home and limits in, the first
-problem out.
+the first waypoint within ``MIS_DIST_1WP`` of home, legs within ``MIS_DIST_WPS``, a
+takeoff high enough, waypoints below home). It is pure: items, home and limits in, the
+first problem out. The vehicle asks it at an upload's final ACK and when it loads a file;
+``hexsim run`` asks it about the files it flies.
 
-What is checked, item by item in order (the first problem is the one reported):
+Heights are above home: an AMSL altitude minus home's, a relative (or terrain, taken as
+relative) altitude as it is, ``-z`` in local NED, ``z`` in local ENU. The ground is flat
+at home's height (docs/missions.md), so a negative height is under the ground: refused
+whatever the command (PX4 only warns; here the vehicle would press into the ground for
+ever, its item never reached). Within :data:`ROUNDING_M` of the ground counts as on it.
 
-- **Altitudes**, as heights above home: the frame's altitude minus home's for AMSL
-  frames, the relative (or terrain, taken as relative) altitude as it is, ``-z`` for local
-  NED and ``z`` for local ENU. The ground is flat at home's height (docs/missions.md), so
-  a negative height is below the ground and refused, whatever the command.
+Each item in turn, the first problem reported:
 
-  - NAV_WAYPOINT, NAV_LOITER_TIME, WAYPOINT_USER_1: at least ``MIS_MIN_ALT`` and at most
-    ``MIS_MAX_ALT``. One exception, hexlink's habit of writing a flight's start and end
-    as waypoints (seed 000's missions): a NAV_WAYPOINT at ground level (under
-    :data:`GROUND_LEVEL_M`) where the vehicle already stands on the ground (within the
-    item's acceptance radius, or ``NAV_ACC_RAD``), or as the last item coming down from
-    the air, which :mod:`hexlink.navigation` flies as a landing.
-  - NAV_TAKEOFF starts on the ground; what it names is the height it climbs to, which is
-    held to the same ``MIS_MIN_ALT``..``MIS_MAX_ALT`` (PX4 refuses a takeoff too low to
-    be told from the ground the same way). Its latitude and longitude are not flown.
-  - NAV_LAND ends on the ground wherever its altitude says, so that altitude is not flown
-    and often says the ground in AMSL (0, or the ground's altitude). It is only held
-    within :data:`RELIEF_M` of home's: no ground on Earth is further from another.
-  - NAV_RETURN_TO_LAUNCH and DO_CHANGE_SPEED have no position.
+- NAV_WAYPOINT, NAV_LOITER_TIME, WAYPOINT_USER_1: at most ``MIS_MAX_ALT`` and not under
+  the ground; then the distance (below); then at least ``MIS_MIN_ALT`` (after the
+  distance, so that a mission planned about another home is told by how far it is). One
+  exception to the minimum, for the way seed 000's missions write a flight's start and
+  end: a NAV_WAYPOINT at ground level (under :data:`GROUND_LEVEL_M`) where the vehicle
+  already stands on the ground (within the item's acceptance radius, or ``NAV_ACC_RAD``),
+  or as the last item, coming down from the air (:mod:`hexlink.navigation` lands there).
+- NAV_TAKEOFF starts on the ground; what it names is the height it climbs to, held to
+  ``MIS_MIN_ALT``..``MIS_MAX_ALT`` (PX4 refuses a takeoff that would count as reached
+  less than a metre off the ground). Its latitude and longitude are not flown.
+- NAV_LAND ends on the ground wherever its altitude says, so that altitude is not flown
+  (ground stations often write the ground's AMSL altitude, or 0). It is only held within
+  :data:`RELIEF_M` of home's: no ground on Earth is further from another.
+- NAV_RETURN_TO_LAUNCH and DO_CHANGE_SPEED have no position.
 
-- **Distances** (horizontal, in the local NED plane at home's altitude, so that an
-  altitude cannot make one): from home to the first item the vehicle flies to
-  (``MIS_DIST_1WP``), and between the items it flies to one after the other
-  (``MIS_DIST_WPS``); 0 disables either, as in PX4. A takeoff flies to no horizontal
-  position; a return flies home, and the next leg starts there (the return itself is
-  not a leg, as in PX4).
+Distances are horizontal, in the local NED plane at home's altitude (so that no altitude
+makes one): from home to the first item the vehicle flies to (``MIS_DIST_1WP``), and
+between the items it flies to one after the other (``MIS_DIST_WPS``); more than the limit
+is refused, 0 disables either, as in PX4. A takeoff flies to no horizontal position; a
+return flies home, and the next leg starts there (the return itself is not a leg, as in
+PX4).
 
-Result codes (MAV_MISSION_RESULT): INVALID_PARAM7 for an altitude (z is param 7), INVALID
-for a distance, which no single field of an item makes (it is x and y, of two items or of
-an item and home).
+Result codes (MAV_MISSION_RESULT): INVALID_PARAM7 for an altitude (z is param 7); INVALID
+("one of the parameters has an invalid value") for a distance, which no single field
+makes: it is x and y together, of two items or of an item and home.
 """
 
 from __future__ import annotations
@@ -89,7 +92,7 @@ class FeasibilityLimits:
     Attributes
     ----------
     min_altitude_m : lowest height above home of a waypoint or takeoff (``MIS_MIN_ALT``).
-    max_altitude_m : highest height above home of any item (``MIS_MAX_ALT``).
+    max_altitude_m : highest height above home of a waypoint or takeoff (``MIS_MAX_ALT``).
     first_waypoint_max_m : largest horizontal distance from home to the first item flown
         to; 0 disables the check (``MIS_DIST_1WP``).
     leg_max_m : largest horizontal distance between items flown to one after the other;
@@ -175,6 +178,8 @@ def check_mission(items: Sequence[MissionItem], home: Sequence[float],
             here, origin, on_ground = (0.0, 0.0), f"home (after item {seq}'s return)", True
             continue
         height = _height_m(item, home)
+        if -ROUNDING_M <= height < 0.0:
+            height = 0.0  # the ground, rounded
         if command == MAV_CMD_NAV_TAKEOFF:
             problem = (_altitude_problem(seq, height, "takes off to", limits)
                        or _low_problem(seq, height, "takes off to", limits))
@@ -192,8 +197,7 @@ def check_mission(items: Sequence[MissionItem], home: Sequence[float],
             # start on the ground that is not where the vehicle stands.
             problem = (_altitude_problem(seq, height, "is at", limits)
                        or _distance_problem(seq, distance, origin, limits))
-            ground_level = (command == MAV_CMD_NAV_WAYPOINT
-                            and -ROUNDING_M <= height < GROUND_LEVEL_M)
+            ground_level = command == MAV_CMD_NAV_WAYPOINT and height < GROUND_LEVEL_M
             stays = on_ground and distance <= _radius_m(item, limits)
             comes_down = not on_ground and seq == last
             if problem is None and not (ground_level and (stays or comes_down)):
@@ -212,7 +216,7 @@ def _altitude_problem(seq: int, height: float, what: str,
         return ItemProblem(seq, MAV_MISSION_INVALID_PARAM7,
                            f"mission item {seq} {what} {_m(height)} m above home, higher than "
                            f"MIS_MAX_ALT ({_m(limits.max_altitude_m)} m)")
-    if height < -ROUNDING_M:
+    if height < 0.0:
         return ItemProblem(seq, MAV_MISSION_INVALID_PARAM7,
                            f"mission item {seq} {what} {_m(-height)} m below home, under the "
                            "ground (flat at home's height)")
