@@ -54,6 +54,7 @@ from hexlink.mission.validate import (
     MAX_SPEED_MPS,
     validate_item,
 )
+from hexlink.navigation import ends_on_ground, mission_to_waypoints
 from hexlink.params import PARAM_SPECS, Params, float32
 from hexlink.vehicle import DEFAULT_HOME, Vehicle
 from sim.cli import main as hexsim
@@ -197,7 +198,7 @@ def test_under_the_ground_at_the_rounding_boundary():
     # Within a centimetre of the ground is the ground (float32 and file rounding).
     start, last = ned(0, 0, -ROUNDING_M), ned(5, 0, 10)
     assert check(start, last) is None
-    refused(check(ned(0, 0, -0.011), last), 0, MAV_MISSION_INVALID_PARAM7, "0.01 m below home")
+    refused(check(ned(0, 0, -0.011), last), 0, MAV_MISSION_INVALID_PARAM7, "0.011 m below home")
     # Whatever MIS_MIN_ALT says: 0 does not let a waypoint under the ground.
     refused(check(ned(5, 0, 10), ned(6, 0, -1.0), min_altitude_m=0.0), 1, MAV_MISSION_INVALID_PARAM7,
             "1 m below home")
@@ -224,9 +225,13 @@ def test_ground_level_waypoints_where_the_vehicle_stands_and_at_the_end():
     refused(check(*mission[:3], ned(50, 0, 0), mission[2]), 3, MAV_MISSION_INVALID_PARAM7,
             "item 3", "MIS_MIN_ALT")
     refused(check(ned(10, 0, 0)), 0, MAV_MISSION_INVALID_PARAM7, "item 0")  # never in the air
-    # At ground level but above it, still ground level; at GROUND_LEVEL_M it is flying height.
-    refused(check(*mission[:3], ned(60, 0, GROUND_LEVEL_M)), 3, MAV_MISSION_INVALID_PARAM7,
-            "MIS_MIN_ALT")
+    # Ground level is what navigation lands as such (up to GROUND_LEVEL_M); above, the
+    # minimum holds.
+    at_the_band = (*mission[:3], ned(60, 0, GROUND_LEVEL_M))
+    assert check(*at_the_band) is None
+    assert ends_on_ground(mission_to_waypoints(Mission(at_the_band, HOME)))  # it lands there
+    refused(check(*mission[:3], ned(60, 0, GROUND_LEVEL_M + 0.001)), 3, MAV_MISSION_INVALID_PARAM7,
+            "0.201 m above home", "MIS_MIN_ALT")
     # Only plain waypoints land that way.
     refused(check(*mission[:3], ned(60, 0, 0, MAV_CMD_NAV_LOITER_TIME)), 3,
             MAV_MISSION_INVALID_PARAM7)

@@ -21,7 +21,7 @@ Each item in turn, the first problem reported:
   the ground; then the distance (below); then at least ``MIS_MIN_ALT`` (after the
   distance, so that a mission planned about another home is told by how far it is). One
   exception to the minimum, for the way seed 000's missions write a flight's start and
-  end: a NAV_WAYPOINT at ground level (under :data:`GROUND_LEVEL_M`) where the vehicle
+  end: a NAV_WAYPOINT at ground level (up to :data:`GROUND_LEVEL_M`) where the vehicle
   already stands on the ground (within the item's acceptance radius, or ``NAV_ACC_RAD``),
   or as the last item, coming down from the air (:mod:`hexlink.navigation` lands there).
 - NAV_TAKEOFF starts on the ground; what it names is the height it climbs to, held to
@@ -71,7 +71,7 @@ from hexlink.mission.validate import (
 __all__ = ["GROUND_LEVEL_M", "RELIEF_M", "ROUNDING_M", "FeasibilityLimits", "check_mission"]
 
 GROUND_LEVEL_M = 0.2
-"""A height above home under this is ground level: the band in which
+"""A height above home up to this is ground level: the band in which
 :func:`hexlink.navigation.ends_on_ground` takes a last waypoint for a landing."""
 
 RELIEF_M = 10_000.0
@@ -116,10 +116,10 @@ def _km(distance: float) -> str:
 
 
 def _m(value: float) -> str:
-    """Metres for a sentence: two decimals at most, and 1e+38 rather than 39 digits."""
+    """Metres for a sentence: to the millimetre, and 1e+38 rather than 39 digits."""
     if abs(value) >= 1e6:
         return f"{value:.3g}"
-    text = f"{value:.2f}".rstrip("0").rstrip(".")
+    text = f"{value:.3f}".rstrip("0").rstrip(".")
     return "0" if text == "-0" else text
 
 
@@ -197,7 +197,7 @@ def check_mission(items: Sequence[MissionItem], home: Sequence[float],
             # start on the ground that is not where the vehicle stands.
             problem = (_altitude_problem(seq, height, "is at", limits)
                        or _distance_problem(seq, distance, origin, limits))
-            ground_level = command == MAV_CMD_NAV_WAYPOINT and height < GROUND_LEVEL_M
+            ground_level = command == MAV_CMD_NAV_WAYPOINT and height <= GROUND_LEVEL_M
             stays = on_ground and distance <= _radius_m(item, limits)
             comes_down = not on_ground and seq == last
             if problem is None and not (ground_level and (stays or comes_down)):
@@ -205,7 +205,7 @@ def check_mission(items: Sequence[MissionItem], home: Sequence[float],
         if problem is not None:
             return problem
         here, origin = there, f"item {seq}"
-        on_ground = command == MAV_CMD_NAV_LAND or height < GROUND_LEVEL_M
+        on_ground = command == MAV_CMD_NAV_LAND or height <= GROUND_LEVEL_M
     return None
 
 
