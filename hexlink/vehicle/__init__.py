@@ -80,6 +80,11 @@ Decisions the specification left open (MAVLINK.md, DESIGN.md)
   other mode the new mission waits, NOT_STARTED. A clear while flying a mission holds.
 - A committed mission that this airframe cannot fly (attitude waypoints on the planar
   hex) stays stored, is reported by STATUSTEXT, and is refused at start and arming.
+- Feasibility (:func:`hexlink.mission.feasibility.check_mission`, after PX4's navigator):
+  at an upload's final ACK, and in ``load_mission``, the whole mission is checked about
+  the home in force with the parameters in force (``MIS_MIN_ALT``, ``MIS_MAX_ALT``,
+  ``MIS_DIST_1WP``, ``MIS_DIST_WPS``); a refusal answers the check's MAV_MISSION_RESULT,
+  says its sentence in a STATUSTEXT and keeps the mission in use.
 - Landed state: on the ground when within 0.15 m of the ground plane (down = 0, the flat
   ground at home) and slower than 0.3 m/s, for 0.3 s (at once at start-up); TAKEOFF and
   LANDING while a takeoff or a final descent is being flown. Auto-disarm
