@@ -491,10 +491,25 @@ class Params:
 
     def value_message(self, name: str) -> mavlink2.MAVLink_message:
         """PARAM_VALUE of ``name`` as it stands."""
-        index = self.names.index(name)
+        return self.value_at(self.names.index(name))
+
+    def value_at(self, index: int) -> mavlink2.MAVLink_message:
+        """PARAM_VALUE of the parameter at ``index`` (0 .. count - 1) as it stands: what a
+        list sender that paces the list (:mod:`hexlink.companion.pacing`) sends one by one."""
+        name = self._specs[index].name
         return mavlink2.MAVLink_param_value_message(
             name.encode("ascii"), float32(self._values[name]), _REAL32, len(self._specs), index
         )
+
+    @property
+    def count(self) -> int:
+        """How many parameters are served (PARAM_VALUE's ``param_count``)."""
+        return len(self._specs)
+
+    def wants_list(self, msg: mavlink2.MAVLink_message) -> bool:
+        """True for a PARAM_REQUEST_LIST addressed to us: a list sender may take it instead
+        of :meth:`handle` (which answers with the whole list at once)."""
+        return msg.get_type() == "PARAM_REQUEST_LIST" and self._addressed_to_us(msg)
 
     def handle(self, msg: mavlink2.MAVLink_message) -> list[mavlink2.MAVLink_message]:
         """Answer a PARAM_* message addressed to us; returns the PARAM_VALUE replies.
@@ -513,9 +528,10 @@ class Params:
         return system in (0, self.system_id) and component in (0, self.component_id)
 
     def _on_request_list(self, msg: Any) -> list:
-        # All at once: the link sends them back to back, and a ground station that misses
+        # All at once, for callers without a link (tests, in-process use): the companion
+        # paces the list itself (wants_list, value_at), and a ground station that misses
         # one reads it again by index.
-        return [self.value_message(name) for name in self.names]
+        return [self.value_at(index) for index in range(len(self._specs))]
 
     def _on_request_read(self, msg: Any) -> list:
         index = msg.param_index

@@ -10,7 +10,9 @@ launcher can read every control step. Two OS processes and real UDP sockets eith
   both. A run ends as ``hexsim run`` ends one (completed, stuck, diverged or timeout):
   both hand every state and control step to :class:`sim.flight_judge.FlightJudge`.
 * Without: the pair starts landed at home and serves ground stations on ``--gcs-port``
-  until Ctrl-C or SIGTERM.
+  until Ctrl-C or SIGTERM, then says how late the companion answered the plant at worst
+  and what it did with the ground stations' traffic (:func:`loop_figures`, one stderr
+  line).
 * Lockstep keeps both processes on one CPU (:func:`_one_cpu`): they take turns, and a
   cross-CPU wake-up costs more than the step.
 
@@ -32,6 +34,7 @@ import contextlib
 import os
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -64,7 +67,8 @@ from sim.flight_judge import FlightJudge
 if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)
     from typing_extensions import Self
 
-__all__ = ["PlantProcess", "SitlError", "SitlOptions", "SitlRun", "fly_sitl", "serve_sitl"]
+__all__ = ["PlantProcess", "SitlError", "SitlOptions", "SitlRun", "fly_sitl", "loop_figures", "loop_figures_line",
+           "serve_sitl"]
 
 _PLANT_START_S = 20.0  # a cold interpreter on a loaded CI machine
 _PLANT_GONE_S = 10.0  # mission mode: a live plant silent this long ends the run
@@ -90,6 +94,9 @@ class SitlOptions:
     home: tuple[float, float, float] | None = None  # geodetic home for the plant's GPS form
     plant_port: int = 0  # 0: any free port (the plant says which)
     extra_plant_args: tuple[str, ...] = ()
+    # Each line the plant writes to stderr, as it comes (still echoed to this stderr), for
+    # callers that watch it (motor cuts); None: the plant writes to this stderr directly.
+    plant_lines: Callable[[str], None] | None = None
 
 
 # --- the plant process ----------------------------------------------------------------------
@@ -110,12 +117,17 @@ class PlantProcess:
             # One token: a negative latitude would read as an option.
             self.args.append("--home=" + ",".join(repr(float(v)) for v in options.home))
         self.args += list(options.extra_plant_args)
+        self.plant_lines = options.plant_lines
         self.process: subprocess.Popen | None = None
         self.address: tuple[str, int] | None = None
 
     def start(self) -> tuple[str, int]:
         """Start the plant and return the address it listens on."""
-        self.process = subprocess.Popen(self.args, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL)
+        watched = self.plant_lines is not None
+        self.process = subprocess.Popen(self.args, stdout=subprocess.PIPE, stdin=subprocess.DEVNULL,
+                                        stderr=subprocess.PIPE if watched else None)
+        if watched:
+            threading.Thread(target=self._watch_stderr, name="plant-stderr", daemon=True).start()
         line = self._first_line(_PLANT_START_S)
         host, _, port = line.rsplit(" ", 1)[-1].rpartition(":")
         try:
@@ -124,6 +136,14 @@ class PlantProcess:
             self.stop()
             raise SitlError(f"the plant said {line!r} instead of where it listens") from None
         return self.address
+
+    def _watch_stderr(self) -> None:
+        assert self.process is not None and self.process.stderr is not None and self.plant_lines is not None
+        for raw in iter(self.process.stderr.readline, b""):
+            line = raw.decode(errors="replace").rstrip("\n")
+            print(line, file=sys.stderr, flush=True)
+            self.plant_lines(line)
+        self.process.stderr.close()
 
     def _first_line(self, timeout_s: float) -> str:
         assert self.process is not None and self.process.stdout is not None
@@ -294,7 +314,7 @@ def fly_sitl(
         status = plant.stop()
         link = {"plant_link_bad_packets": plant_link.counters.bad_packets,
                 "gcs_link_bad_packets": gcs.counters.bad_packets,
-                "states_received": loop.core.states_received}
+                "states_received": loop.core.states_received, **loop_figures(loop)}
     return SitlRun(_result(flight), status, link)
 
 
@@ -378,9 +398,50 @@ def _fly(loop: CompanionLoop, plant: PlantProcess, flight: _Flight, should_stop:
 # --- serving ground stations ----------------------------------------------------------------
 
 
+def loop_figures(loop: CompanionLoop) -> dict:
+    """How the companion kept its priorities: the worst (and 99.9 %) lateness of its answers
+    to the plant in ms (:mod:`hexlink.companion.loop`), states it had to skip, and what it
+    did with the ground stations' traffic (:class:`hexlink.companion.core.CompanionCore`)."""
+    core = loop.core
+    return {
+        "worst_control_lateness_ms": round(loop.worst_control_lateness_s * 1e3, 3),
+        "worst_lateness_cpu_ms": round(loop.worst_lateness_cpu_s * 1e3, 3),
+        "worst_control_busy_ms": round(loop.worst_control_busy_s * 1e3, 3),
+        "control_lateness_p999_ms": round(loop.lateness_quantile_s(0.999) * 1e3, 1),
+        "worst_answer_gap_ms": round(loop.worst_answer_gap_s * 1e3, 3),
+        "answers": loop.answers,
+        "skipped_states": core.skipped_states,
+        "gcs_datagrams": loop.gcs_datagrams,
+        "gcs_budget_cuts": loop.gcs_budget_cuts,
+        "gcs_oversize": loop.gcs_oversize,
+        "gcs_flood_messages": core.gcs_flood_messages,
+        "gcs_deferred": core.gcs_deferred,
+        "gcs_dropped": core.gcs_dropped,
+        "gcs_coalesced": core.gcs_coalesced,
+        "param_lists": core.param_lists,
+    }
+
+
+def loop_figures_line(loop: CompanionLoop) -> str:
+    """:func:`loop_figures` as the one line ``hexlink sitl`` prints when it stops."""
+    f = loop_figures(loop)
+    return (f"hexlink sitl: worst control lateness {f['worst_control_lateness_ms']:.2f} ms "
+            f"({f['worst_lateness_cpu_ms']:.2f} ms of it running; 99.9 % within "
+            f"{f['control_lateness_p999_ms']:.1f} ms; at most {f['worst_control_busy_ms']:.2f} ms of the "
+            f"companion's own work before an answer) over {f['answers']} answers, "
+            f"{f['skipped_states']} states skipped; ground stations: {f['gcs_datagrams']} datagrams read, "
+            f"{f['gcs_flood_messages']} in floods, {f['gcs_deferred']} answers deferred, "
+            f"{f['gcs_dropped']} dropped, {f['gcs_coalesced']} coalesced, {f['param_lists']} parameter lists")
+
+
 def serve_sitl(airframe: Airframe, airframe_name: str, controller: str | None, options: SitlOptions,
-               should_stop: Callable[[], bool], vehicle: VehicleProtocol | None = None) -> None:
-    """The pair landed at home, serving ground stations until ``should_stop()``."""
+               should_stop: Callable[[], bool], vehicle: VehicleProtocol | None = None,
+               on_loop: Callable[[CompanionLoop], None] | None = None) -> None:
+    """The pair landed at home, serving ground stations until ``should_stop()``.
+
+    ``on_loop(loop)`` is called once with the companion loop before it runs (benchmarks and
+    tests read its figures, or hook the core's ``on_step``). When it stops it prints
+    :func:`loop_figures_line` to stderr."""
     controller = controller or default_controller(airframe)
     check_controller(airframe, controller)
     vehicle = vehicle or make_vehicle(airframe, require_signing=options.signing_key is not None)
@@ -394,8 +455,13 @@ def serve_sitl(airframe: Airframe, airframe_name: str, controller: str | None, o
         signed = ", signed" if options.signing_key is not None else ""
         print(f"hexlink sitl: {airframe.kind} with {controller}, plant at {address[0]}:{address[1]}, "
               f"ground stations on {host}:{port}{signed} (Ctrl-C to stop)", file=sys.stderr, flush=True)
-        while not should_stop():
-            loop.run_once(0.05)
-            status = plant.exit_status()
-            if status is not None:
-                raise SitlError(f"the plant process ended unexpectedly (exit status {status})")
+        if on_loop is not None:
+            on_loop(loop)
+        try:
+            while not should_stop():
+                loop.run_once(0.05)
+                status = plant.exit_status()
+                if status is not None:
+                    raise SitlError(f"the plant process ended unexpectedly (exit status {status})")
+        finally:
+            print(loop_figures_line(loop), file=sys.stderr, flush=True)

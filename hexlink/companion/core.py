@@ -51,9 +51,31 @@ Priorities
 ----------
 The control step (the newest state in, the controls out) is :meth:`~CompanionCore.on_plant`
 alone, and its answer to the plant is always the first :class:`Send` it returns;
-ground-station work is :meth:`~CompanionCore.on_gcs`, which never steps the controller. A
-loop may therefore serve the plant first and give the ground stations a bounded budget per
-control period, pacing :data:`Link.GCS` sends as it likes.
+ground-station work is :meth:`~CompanionCore.on_gcs`, which never steps the controller. The
+loop (:mod:`hexlink.companion.loop`) serves the plant first and gives the ground stations a
+bounded time budget per control period; the core bounds what each ground-station message
+costs and paces what goes back:
+
+* Urgent traffic (telemetry streams, the vehicle's event messages, the core's reports)
+  goes out at once, as it always did, and is charged to each destination's bandwidth.
+* Answers to ground-station requests (everything :meth:`~CompanionCore.on_gcs` makes) go
+  through a per-destination queue limited by ``gcs_rate_bytes_per_s``
+  (:class:`hexlink.companion.pacing.Pacer`; 100 kB/s by default, PX4's Ethernet
+  ``MAV_2_RATE``); :meth:`~CompanionCore.on_gcs` releases as many as it queued (its own
+  answers, at once when the bandwidth allows), :meth:`~CompanionCore.tick` a few, and
+  :meth:`~CompanionCore.paced` as many as the loop has time for. A full queue drops new answers (``gcs_dropped``, said once per
+  episode), an answer identical to one still waiting is not queued twice, and answers that
+  waited are counted (``gcs_deferred``).
+* PARAM_REQUEST_LIST does not make 50 PARAM_VALUEs at once: it starts the link's one list
+  (:class:`hexlink.companion.pacing.ListCursor`), or joins the one in progress, and the list
+  is fed into the queues as they empty. 300 requests cost one list.
+* A flood (:class:`hexlink.companion.flood.FloodMeter`: a source above 200 datagrams/s
+  with a burst of 100, or one that keeps the loop's input backlogged for 50 ms) is said
+  once per flood, a stderr line and a STATUSTEXT naming the
+  source and the rate read, and what it sends meanwhile is counted (``gcs_flood_messages``).
+
+With no ground-station traffic nothing is queued, so lockstep flights and logs are what
+they were, byte for byte.
 """
 
 from __future__ import annotations
@@ -65,6 +87,19 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Any, NamedTuple, Protocol
 
 from hexlink.airframe import Airframe
+from hexlink.companion.flood import (
+    DEFAULT_FLOOD_BURST,
+    DEFAULT_FLOOD_RATE_HZ,
+    FloodMeter,
+    FloodStarted,
+)
+from hexlink.companion.pacing import (
+    DEFAULT_GCS_BURST_BYTES,
+    DEFAULT_GCS_QUEUE_DATAGRAMS,
+    DEFAULT_GCS_RATE_BYTES_PER_S,
+    ListCursor,
+    Pacer,
+)
 from hexlink.controllers import (
     check_controller,
     control_step,
@@ -96,6 +131,12 @@ _SILENT_OBSERVE_S = 0.1
 _MAX_BACKLOG = 5  # real time: states queued beyond this many are logged, not stepped
 _TICK_US = 20_000  # vehicle.tick at 50 Hz of companion clock
 _ZERO_THRUSTS = (0.0,) * 6
+_RELEASE_PER_CALL = 16  # paced datagrams on_gcs and tick send at most (the loop asks for more)
+_LIST_LOW_WATER = 8  # a parameter list is fed while every destination has fewer waiting
+_DROP_QUIET_S = 2.0  # wall s without drops to a destination before its next drop is said again
+# Mission transfers go one message for one of the other side's: no flood, however fast.
+_SOLICITED = frozenset({mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT, mavlink.MAVLINK_MSG_ID_MISSION_ITEM,
+                        mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_INT, mavlink.MAVLINK_MSG_ID_MISSION_REQUEST})
 
 
 def _stderr(line: str) -> None:
@@ -169,6 +210,21 @@ class CompanionCore:
     on_step : ``on_step(StepRecord)`` after each control step.
     airframe_name : what the preamble names (a custom .toml airframe is recorded by kind).
     start_wall_s : wall time the core starts at (s); the first call's if None.
+    gcs_rate_bytes_per_s : bytes/s each ground-station address may receive (the pacer's
+        rate; urgent traffic counts against it, answers wait for it).
+    gcs_burst_bytes : bytes a quiet destination may receive at once.
+    gcs_queue_datagrams : answers that may wait per destination before new ones are dropped.
+    flood_rate_hz, flood_burst : datagrams/s a source may send indefinitely, and beyond that
+        at once, before it counts as a flood (:mod:`hexlink.companion.flood`).
+
+    Attributes (figures)
+    --------------------
+    gcs_flood_messages : datagrams read from sources while they flooded.
+    gcs_deferred : answers that waited in the pacer's queue (went out in a later call).
+    gcs_dropped : answers dropped because their destination's queue was full.
+    gcs_coalesced : requests and answers folded into ones already under way (a list joined,
+        an identical answer already waiting).
+    skipped_states : new states too far behind to be stepped (control periods missed).
     """
 
     def __init__(
@@ -189,6 +245,11 @@ class CompanionCore:
         on_step: Callable[[StepRecord], None] | None = None,
         airframe_name: str | None = None,
         start_wall_s: float | None = None,
+        gcs_rate_bytes_per_s: float = DEFAULT_GCS_RATE_BYTES_PER_S,
+        gcs_burst_bytes: float = DEFAULT_GCS_BURST_BYTES,
+        gcs_queue_datagrams: int = DEFAULT_GCS_QUEUE_DATAGRAMS,
+        flood_rate_hz: float = DEFAULT_FLOOD_RATE_HZ,
+        flood_burst: float = DEFAULT_FLOOD_BURST,
     ):
         self.vehicle = vehicle
         self.airframe = airframe
@@ -222,6 +283,17 @@ class CompanionCore:
         self.rebuilds = 0
         self.gains_changes = 0
         self.last_state: VehicleState | None = None
+        self.skipped_states = 0
+        # Ground-station link: pacing, the parameter list, floods (module docstring).
+        self._pacer = Pacer(gcs_rate_bytes_per_s, gcs_burst_bytes, gcs_queue_datagrams)
+        self._list = ListCursor()
+        self._flood = FloodMeter(flood_rate_hz, flood_burst)
+        self.gcs_flood_messages = 0
+        self.gcs_deferred = 0
+        self.gcs_dropped = 0
+        self._drops_said: dict[Address, float] = {}  # destination -> wall s of its last drop
+        self._wall = 0.0 if start_wall_s is None else start_wall_s  # the last call's wall time
+        self._call = 0  # which entry-point call this is (what waited is what a later one sent)
         # Plant link.
         self._answered_us = -1
         self._answer: bytes | None = None
@@ -268,21 +340,78 @@ class CompanionCore:
             elif i in keep:
                 self._on_state(odometry_time_us(fields), state, raws, odometry_reset_counter(fields), now_wall_s)
             else:
+                self.skipped_states += 1
                 self._log_all(raws)  # too far behind to be worth a step
         return self._flush()
 
     def on_gcs(self, packets: Sequence[Packet], address: Address, now_wall_s: float) -> list[Send]:
-        """One datagram's packets from the ground station at ``address``; returns the
-        answers. Every packet is logged; decoded ones (``msg`` not None) go to the vehicle."""
+        """One datagram's packets from the ground station at ``address`` (none for garbage);
+        returns what may go out now (answers are paced: the rest waits for :meth:`paced` or
+        :meth:`tick`). Every packet is logged; decoded ones (``msg`` not None) go to the
+        vehicle, except PARAM_REQUEST_LIST, which starts or joins the link's list."""
         self._start(now_wall_s)
         address = (address[0], address[1])
+        self._meter(packets, address, now_wall_s)
+        queued_before = self._pacer.counters.queued
         for packet in packets:  # as the link remembers them: every packet of the datagram first
             self.gcs_peers[(packet.sysid, packet.compid)] = address
+        params = self._params()
         for packet in packets:
             self._log(packet.raw)
-            if packet.msg is not None:
-                self._reply(self.vehicle.handle(packet.msg, self.now_s), packet.sysid, address)
+            msg = packet.msg
+            if msg is None:
+                continue
+            if params is not None and self._lists_paced(packet) and params.wants_list(msg):
+                self._list.request(params.count)
+                continue
+            self._reply(self.vehicle.handle(msg, self.now_s), packet.sysid, address)
+        # What this datagram's answers cost, no more: the backlog (a list, older answers)
+        # is the paced stage's, so that reading stays cheap while a list goes out.
+        queued = self._pacer.counters.queued - queued_before
+        if queued:
+            self._release(now_wall_s, min(queued, _RELEASE_PER_CALL), feed_list=False)
         return self._flush()
+
+    def gcs_backlog(self, waiting: bool, now_wall_s: float) -> list[Send]:
+        """The loop's word after a ground-station pass: ``waiting`` if it left datagrams
+        unread (its budget ran out). Input left waiting for long is a flood
+        (:meth:`hexlink.companion.flood.FloodMeter.backlog`); returns its report, if any."""
+        self._start(now_wall_s)
+        for started in self._flood.backlog(waiting, now_wall_s):
+            self._say_flood(started)
+        return self._flush()
+
+    def paced(self, now_wall_s: float, max_datagrams: int | None = None) -> list[Send]:
+        """Answers the bandwidth lets go at ``now_wall_s``, at most ``max_datagrams``
+        (None: all it allows); the loop calls this after the ground stations' input."""
+        self._start(now_wall_s)
+        self._release(now_wall_s, max_datagrams)
+        return self._flush()
+
+    def next_paced_wall_s(self, now_wall_s: float) -> float | None:
+        """Wall time (s) by which :meth:`paced` has something to send (None: nothing waits)."""
+        if self._list.active and self.gcs_mav is not None:
+            return now_wall_s
+        return self._pacer.next_release_s(now_wall_s)
+
+    @property
+    def gcs_pending(self) -> int:
+        """Answers waiting for bandwidth, all destinations together."""
+        return self._pacer.total_pending
+
+    @property
+    def gcs_coalesced(self) -> int:
+        return self._pacer.counters.coalesced + self._list.joined
+
+    @property
+    def gcs_dropped_by_type(self) -> dict[str, int]:
+        """Dropped answers by message name."""
+        return dict(self._pacer.counters.dropped_by_type)
+
+    @property
+    def param_lists(self) -> int:
+        """Parameter lists begun (a request while one runs joins it instead)."""
+        return self._list.lists
 
     def tick(self, now_wall_s: float) -> list[Send]:
         """The timers at wall time ``now_wall_s`` (s): the plant heartbeat (1 Hz), plant
@@ -310,6 +439,7 @@ class CompanionCore:
                 self._to_gcs(self.vehicle.observe(None, list(_ZERO_THRUSTS), None, self.now_s))
         if self._now_us - self._last_tick_us >= _TICK_US:
             self._tick()
+        self._release(wall, _RELEASE_PER_CALL)
         return self._flush()
 
     @property
@@ -332,6 +462,8 @@ class CompanionCore:
     def _start(self, wall: float) -> None:
         if self._started_wall is None:
             self._started_wall = wall
+        self._wall = wall
+        self._call += 1
 
     def _clock_from_plant(self, time_us: int) -> None:
         now = time_us + self._offset_us
@@ -480,23 +612,118 @@ class CompanionCore:
     def _reply(self, messages: list, sysid: int, address: Address) -> None:
         """Replies addressed to the sender go to the address it wrote from only (another
         station has no use for them, and a 1000-item upload would double the traffic);
-        the rest (STATUSTEXT, MISSION_CURRENT, ...) go to every station."""
-        for msg in messages:
-            if getattr(msg, "target_system", 0) == sysid and sysid != 0:
-                self._out.append(Send(self._pack_gcs(msg), address, Link.GCS))
-            else:
-                self._to_gcs([msg])
-
-    def _to_gcs(self, messages: list) -> None:
-        if not messages or self.gcs_mav is None:
+        the rest (STATUSTEXT, MISSION_CURRENT, ...) go to every station. Both through the
+        pacer's queues (the module docstring, Priorities)."""
+        if self.gcs_mav is None:
             return
         for msg in messages:
-            data = self._pack_gcs(msg)
-            self._out.extend(Send(data, address, Link.GCS) for address in self._gcs_addresses())
+            if getattr(msg, "target_system", 0) == sysid and sysid != 0:
+                self._queue(msg, [address])
+            else:
+                self._queue(msg, self._gcs_addresses())
 
-    def _report(self, text: str, severity: int) -> None:
-        """One line to ``say`` and a STATUSTEXT to the ground stations."""
-        self.say(f"hexlink companion: {text}")
+    def _to_gcs(self, messages: list) -> None:
+        """Urgent: out now to every station, charged to each one's bandwidth."""
+        if not messages or self.gcs_mav is None:
+            return
+        pacer, wall = self._pacer, self._wall
+        for msg in messages:
+            data = self._pack_gcs(msg)
+            for address in self._gcs_addresses():
+                self._out.append(Send(data, address, Link.GCS))
+                pacer.charge(address, len(data), wall)
+
+    def _queue(self, msg, addresses: list[Address]) -> None:
+        """``msg`` into the queue of each of ``addresses`` that has room and is not already
+        waiting for the same answer; packed (and logged) once, and only if it goes anywhere."""
+        pacer, wall = self._pacer, self._wall
+        key = _answer_key(msg)
+        targets = []
+        for address in addresses:
+            if pacer.waiting(address, key):
+                pacer.coalesced()
+            elif pacer.full(address):
+                self._drop(address, msg)
+            else:
+                targets.append(address)
+        if not targets:
+            return
+        data = self._pack_gcs(msg)
+        for address in targets:
+            pacer.enqueue(address, data, wall, key=key, name=msg.get_type(), call=self._call)
+
+    def _drop(self, address: Address, msg) -> None:
+        self.gcs_dropped += 1
+        self._pacer.counters.dropped_by_type[msg.get_type()] += 1
+        wall = self._wall
+        last = self._drops_said.get(address)
+        self._drops_said[address] = wall
+        if last is not None and wall - last < _DROP_QUIET_S:
+            return
+        if len(self._drops_said) > 64:  # spoofed sources must not grow it without end
+            self._drops_said = {address: wall}
+        host, port = address
+        self._report(f"GCS queue to {host}:{port} full: dropping",
+                     mavlink.MAV_SEVERITY_WARNING,
+                     detail=f" answers ({self._pacer.queue_datagrams} datagrams wait at most; "
+                            f"first dropped: {msg.get_type()}; counted, said again after "
+                            f"{_DROP_QUIET_S:g} s without drops)")
+
+    def _release(self, wall: float, limit: int | None, feed_list: bool = True) -> None:
+        """Feed the parameter list in progress into the queues (``feed_list``), and send
+        what the bandwidth allows (at most ``limit`` datagrams)."""
+        if self.gcs_mav is None:
+            return
+        pacer, cursor, params = self._pacer, self._list, self._params()
+        sent = 0
+        while limit is None or sent < limit:
+            if feed_list and cursor.active and params is not None:
+                addresses = self._gcs_addresses()
+                if not addresses:
+                    cursor.remaining = 0  # nobody to send it to
+                else:
+                    room = _LIST_LOW_WATER - max(pacer.pending(a) for a in addresses)
+                    for index in cursor.take(room):
+                        self._queue(params.value_at(index), addresses)
+            released = pacer.release(wall, None if limit is None else limit - sent)
+            if not released:
+                return
+            for data, address, call in released:
+                if call != self._call:
+                    self.gcs_deferred += 1
+                self._out.append(Send(data, address, Link.GCS))
+            sent += len(released)
+            if not (feed_list and cursor.active):
+                return
+
+    def _lists_paced(self, packet: Packet) -> bool:
+        """PARAM_REQUEST_LIST goes to the paced list when there is a GCS link and the
+        request is not our own looped back (the vehicle ignores those)."""
+        mav = self.gcs_mav
+        return mav is not None and (packet.sysid, packet.compid) != (mav.srcSystem, mav.srcComponent)
+
+    def _meter(self, packets: Sequence[Packet], address: Address, wall: float) -> None:
+        """Count the datagram for flood detection (garbage too; not mission transfer items)."""
+        if packets and all(p.msgid in _SOLICITED for p in packets):
+            return
+        started = self._flood.heard(address, wall)
+        if started is not None:
+            self._say_flood(started)
+        if self._flood.flooding(address):
+            self.gcs_flood_messages += 1
+
+    def _say_flood(self, started: FloodStarted) -> None:
+        host, port = started.address
+        more = "; more was sent than read, and waits or is dropped by the OS" if started.backlogged else ""
+        self._report(f"GCS flood from {host}:{port}, {started.rate_hz:.0f} msg/s read",
+                     mavlink.MAV_SEVERITY_WARNING,
+                     detail=f" (answered within the ground-station budget{more}; counted, said once "
+                            "per flood)")
+
+    def _report(self, text: str, severity: int, detail: str = "") -> None:
+        """One line to ``say`` (``text`` then ``detail``) and a STATUSTEXT (``text``) to
+        the ground stations."""
+        self.say(f"hexlink companion: {text}{detail}")
         if self.gcs_mav is not None:
             self._to_gcs([self.gcs_mav.statustext_encode(severity, text.encode()[:50])])
 
@@ -509,3 +736,12 @@ class CompanionCore:
     def _flush(self) -> list[Send]:
         out, self._out = self._out, []
         return out
+
+
+def _answer_key(msg) -> tuple:
+    """What makes two answers the same (type and every field), hashable."""
+    values = []
+    for name in msg.get_fieldnames():
+        value = getattr(msg, name)
+        values.append(tuple(value) if isinstance(value, list) else value)
+    return (msg.get_type(), *values)
