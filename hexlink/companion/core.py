@@ -413,9 +413,10 @@ class CompanionCore:
         """Parameter lists begun (a request while one runs joins it instead)."""
         return self._list.lists
 
-    def tick(self, now_wall_s: float) -> list[Send]:
+    def tick(self, now_wall_s: float, release: bool = True) -> list[Send]:
         """The timers at wall time ``now_wall_s`` (s): the plant heartbeat (1 Hz), plant
-        silence, the vehicle's 50 Hz tick; returns what to send."""
+        silence, the vehicle's 50 Hz tick; returns what to send, with (``release``) a few
+        paced answers (a loop that calls :meth:`paced` within its own budget says False)."""
         self._start(now_wall_s)
         wall = now_wall_s
         if wall >= self._next_plant_heartbeat:
@@ -439,7 +440,8 @@ class CompanionCore:
                 self._to_gcs(self.vehicle.observe(None, list(_ZERO_THRUSTS), None, self.now_s))
         if self._now_us - self._last_tick_us >= _TICK_US:
             self._tick()
-        self._release(wall, _RELEASE_PER_CALL)
+        if release:
+            self._release(wall, _RELEASE_PER_CALL)
         return self._flush()
 
     @property

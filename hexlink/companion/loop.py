@@ -29,12 +29,15 @@ period's *slack*: the measured wall interval between plant states less the measu
 time the control step takes (on_plant, its answer and its telemetry, filtered), at least
 ``gcs_budget_floor_s`` (0.1 ms) and at most ``gcs_budget_ceiling_s`` (2 ms), half of it
 for input and half for paced output. The budget starts again with each answered batch of
-states (while the plant is silent: every four ceilings, 8 ms). At ``--speed 5`` a state
+states (while the plant is silent: every four ceilings, 8 ms). A loop that is behind (the
+last batch held more than one new state: at least a period was missed) gives the ground
+stations the floor only, until it is on time again: on a shared machine the wall slack is
+not CPU the companion will get. At ``--speed 5`` a state
 comes every 0.8 ms of wall time and its control step takes about 0.35 ms of an
 interpreted build, so the ground stations get about 0.2 ms and the plant process and the
 rest of a shared machine keep the last quarter; at ``--speed 1`` (4 ms) they get the
-ceiling. A companion that falls behind has no slack and the ground stations get the floor:
-one or two datagrams a period, never more than the control step can spare. The slack, not
+ceiling. The floor is one or two datagrams a period: a flood never stops the ground
+stations' service, and never costs the control step more than that. The slack, not
 the interval, because the interval alone would hand the ground stations time the control
 step needs (a fixed share of 0.8 ms plus 0.35 ms of control leaves too little for the
 plant and the OS on two loaded cores; measured: a quarter of the interval for each of
@@ -149,6 +152,7 @@ class CompanionLoop:
         self.gcs_budget_ceiling_s = gcs_budget_ceiling_s
         self.state_interval_s: float | None = None  # filtered wall interval between states
         self.control_cpu_s: float | None = None  # filtered CPU time of one state's control step
+        self._behind = False  # the last batch held more than one new state
         # (wall s, thread CPU s) when the plant socket was last known empty.
         self._plant_clear: tuple[float, float] | None = None
         self._last_answer: float | None = None
@@ -205,6 +209,8 @@ class CompanionLoop:
         interval = self.state_interval_s
         if interval is None or self.core.plant_silent:
             return self.gcs_budget_ceiling_s
+        if self._behind:
+            return self.gcs_budget_floor_s
         slack = interval - (self.control_cpu_s or 0.0)
         return min(self.gcs_budget_ceiling_s, max(self.gcs_budget_floor_s, self.gcs_budget_fraction * slack))
 
@@ -256,7 +262,7 @@ class CompanionLoop:
             if budget_out > 0.0:
                 self._send_paced(start + budget_out)
                 self._out_spent += self._wall() - start
-        self._send(core.tick(self._wall()))
+        self._send(core.tick(self._wall(), release=gcs is None))
 
     @property
     def _silent_period_s(self) -> float:
@@ -317,6 +323,7 @@ class CompanionLoop:
                  answered: int) -> None:
         last, self._last_answer = self._last_answer, sent
         self._new_period(sent)
+        self._behind = answered > 1
         if arrived_after is not None:
             lateness = max(0.0, sent - arrived_after[0])
             self.answers += 1
