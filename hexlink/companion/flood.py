@@ -14,8 +14,9 @@ per message. :class:`FloodMeter` flags a source in either of two ways:
   left waiting (:meth:`FloodMeter.backlog`); input left waiting for ``backlog_s`` on end
   is a flood of the sources that made at least a quarter of what was read meanwhile.
 
-A flood ends once its source has been quiet for ``quiet_s`` (its bucket drained, no
-backlog it took part in), so a new flood after that is reported anew.
+A flood ends once its source has been quiet for ``quiet_s`` (its bucket back under the
+burst for that long, no backlog it took part in), so a new flood after that is reported
+anew.
 
 Defaults: 200 datagrams/s with a burst of 100, a backlog of 50 ms, 1 s of quiet. A ground
 station's own traffic is a heartbeat a second, a few commands and stream requests,
@@ -153,8 +154,9 @@ class FloodMeter:
         if source is None:
             self._make_room(now_s)
             source = self._sources[address] = _Source(now_s)
-        elif source.flooding and now_s - source.busy_s > self.quiet_s:
-            source.flooding = False  # quiet long enough: that flood is over
+        elif (source.flooding and now_s - source.busy_s > self.quiet_s
+              and source.level - (now_s - source.last_s) * self.rate_hz <= self.burst):
+            source.flooding = False  # quiet long enough, and drained: that flood is over
         return source
 
     def _make_room(self, now_s: float) -> None:
