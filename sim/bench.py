@@ -29,7 +29,8 @@ from hexlink.mission.items import MAV_CMD_WAYPOINT_USER_1
 from sim import omni_hex, planar_hex
 from sim.closed_loop import fly_planar
 
-__all__ = ["BENCHMARKS", "add_arguments", "mission_upload_benchmarks", "omni_benchmarks", "planar_benchmarks", "run"]
+__all__ = ["BENCHMARKS", "add_arguments", "flood_benchmarks", "mission_upload_benchmarks", "omni_benchmarks",
+           "planar_benchmarks", "run"]
 
 # Seed 000 test 4: corners, climbs, descents and heading changes, so every branch runs.
 _TEST4 = [(0, 0, 0, 0), (80, 20, 30, 0.78), (110, 50, 33, -0.52), (40, 90, 15, -0.78),
@@ -200,8 +201,32 @@ def mission_upload_benchmarks(quick: bool = False) -> dict:
             round(elapsed, 3)}
 
 
+def flood_benchmarks(quick: bool = False) -> dict:
+    """A hover at 5 m on a served SITL pair at ``--speed 5`` while another process sends
+    20,000 PARAM_REQUEST_LIST in one second of wall time (quick: 2,000):
+    :func:`sim.flood_figures.hover_under_flood`. The companion's worst control-period
+    lateness (ms, wall time from a state's arrival to its answer; an upper bound, see
+    :mod:`hexlink.companion.loop`) and its 99.9 % quantile over the flood and the 3 s of sim
+    time after it, the same over a quiet 2 s of the hover before, states skipped (control
+    periods missed) and the largest height change (cm)."""
+    from sim.flood_figures import FloodCase, hover_under_flood
+
+    case = FloodCase("params20000_x5", 5.0, 2000 if quick else 20000, 1.0, ("param_list",))
+    f = hover_under_flood(case)
+    return {"flood": {
+        "worst_control_lateness_ms": f["worst_control_lateness_ms"],
+        "control_lateness_p999_ms": f["control_lateness_p999_ms"],
+        "quiet_worst_control_lateness_ms": f["quiet_worst_control_lateness_ms"],
+        "skipped_states": f["skipped_states"], "states": f["states"],
+        "quiet_skipped_states": f["quiet_skipped_states"], "quiet_states": f["quiet_states"],
+        "height_change_cm": f["height_change_cm"], "quiet_height_change_cm": f["quiet_height_change_cm"],
+        "motor_cuts": f["motor_cuts"], "param_lists": f["param_lists"],
+        "gcs_datagrams_read": f["gcs_datagrams_read"],
+    }}
+
+
 BENCHMARKS: list[Callable[[bool], dict]] = [planar_benchmarks, omni_benchmarks, sitl_benchmarks,
-                                             mission_upload_benchmarks]
+                                             mission_upload_benchmarks, flood_benchmarks]
 
 
 def _merge(into: dict, new: dict) -> None:

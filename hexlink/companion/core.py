@@ -685,6 +685,8 @@ class CompanionCore:
                     cursor.remaining = 0  # nobody to send it to
                 else:
                     room = _LIST_LOW_WATER - max(pacer.pending(a) for a in addresses)
+                    if limit is not None:
+                        room = min(room, limit - sent)  # packed only what may go now
                     for index in cursor.take(room):
                         self._queue(params.value_at(index), addresses)
             released = pacer.release(wall, None if limit is None else limit - sent)
