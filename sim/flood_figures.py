@@ -37,7 +37,7 @@ from hexlink.gcs_client import GcsClient
 from hexlink.link import UdpEndpoint, free_udp_port, mavlink
 from sim.flood import MIXED
 
-__all__ = ["CASES", "FloodCase", "hover_under_flood", "main"]
+__all__ = ["CASES", "FloodCase", "hover_under_flood", "main", "take_off"]
 
 _HOVER_M = 5.0
 _SETTLE_S = 2.0  # sim s of quiet hover measured before the flood
@@ -149,7 +149,7 @@ def hover_under_flood(case: FloodCase, *, settle_s: float = _SETTLE_S, after_s: 
         core = loop.core
         with GcsClient(("127.0.0.1", port)) as gcs:
             gcs.connect(timeout_s=30.0)
-            _take_off(gcs)
+            take_off(gcs)
             _wait(trace.hovering, 60.0 / min(case.speed, 5.0) + 30.0, "the hover at 5 m")
             quiet_from = trace.time_s
             loop.reset_figures()
@@ -161,7 +161,7 @@ def hover_under_flood(case: FloodCase, *, settle_s: float = _SETTLE_S, after_s: 
             quiet_to = trace.time_s
             reference = _mean([d for _, d, _ in trace.since(quiet_to - 1.0, quiet_to)])
             quiet_change = max(abs(d - reference) for _, d, _ in trace.since(quiet_from, quiet_to))
-            before = {"skipped": core.skipped_states, "states": core.states_received, "flood": core.gcs_flood_messages, "dropped": core.gcs_dropped,
+            before = {"skipped": core.skipped_states, "states": core.states_received, "shed": core.gcs_shed, "flood": core.gcs_flood_messages, "dropped": core.gcs_dropped,
                           "deferred": core.gcs_deferred, "lists": core.param_lists, "cuts": _cuts(plant_lines)}
             texts_before = len(gcs.statustexts)
             with contextlib.ExitStack() as stack:
@@ -205,6 +205,7 @@ def hover_under_flood(case: FloodCase, *, settle_s: float = _SETTLE_S, after_s: 
                 "gcs_datagrams_read": loop.gcs_datagrams,
                 "gcs_budget_cuts": loop.gcs_budget_cuts,
                 "gcs_flood_messages": core.gcs_flood_messages - before["flood"],
+                "gcs_shed": core.gcs_shed - before["shed"],
                 "gcs_deferred": core.gcs_deferred - before["deferred"],
                 "gcs_dropped": core.gcs_dropped - before["dropped"],
                 "param_lists": core.param_lists - before["lists"],
@@ -220,7 +221,8 @@ def hover_under_flood(case: FloodCase, *, settle_s: float = _SETTLE_S, after_s: 
         server.join(timeout=15.0)
 
 
-def _take_off(gcs: GcsClient) -> None:
+def take_off(gcs: GcsClient) -> None:
+    """Arm (again while the vehicle has no state yet) and take off to MIS_TAKEOFF_ALT."""
     deadline = time.monotonic() + 20.0
     while True:
         result, reason = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))

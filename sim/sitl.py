@@ -415,6 +415,7 @@ def loop_figures(loop: CompanionLoop) -> dict:
         "gcs_budget_cuts": loop.gcs_budget_cuts,
         "gcs_oversize": loop.gcs_oversize,
         "gcs_flood_messages": core.gcs_flood_messages,
+        "gcs_shed": core.gcs_shed,
         "gcs_deferred": core.gcs_deferred,
         "gcs_dropped": core.gcs_dropped,
         "gcs_coalesced": core.gcs_coalesced,
@@ -430,7 +431,7 @@ def loop_figures_line(loop: CompanionLoop) -> str:
             f"{f['control_lateness_p999_ms']:.1f} ms; at most {f['worst_control_busy_ms']:.2f} ms of the "
             f"companion's own work before an answer) over {f['answers']} answers, "
             f"{f['skipped_states']} states skipped; ground stations: {f['gcs_datagrams']} datagrams read, "
-            f"{f['gcs_flood_messages']} in floods, {f['gcs_deferred']} answers deferred, "
+            f"{f['gcs_flood_messages']} in floods ({f['gcs_shed']} shed unparsed), {f['gcs_deferred']} answers deferred, "
             f"{f['gcs_dropped']} dropped, {f['gcs_coalesced']} coalesced, {f['param_lists']} parameter lists")
 
 

@@ -72,7 +72,9 @@ costs and paces what goes back:
 * A flood (:class:`hexlink.companion.flood.FloodMeter`: a source above 200 datagrams/s
   with a burst of 100, or one that keeps the loop's input backlogged for 50 ms) is said
   once per flood, a stderr line and a STATUSTEXT naming the
-  source and the rate read, and what it sends meanwhile is counted (``gcs_flood_messages``).
+  source and the rate read, and what it sends meanwhile is counted (``gcs_flood_messages``);
+  it is answered at 200 datagrams/s at most, the rest shed unparsed (``gcs_shed``,
+  :meth:`~CompanionCore.gcs_admit`), so that the other stations do not wait behind it.
 
 With no ground-station traffic nothing is queued, so lockstep flights and logs are what
 they were, byte for byte.
@@ -220,6 +222,7 @@ class CompanionCore:
     Attributes (figures)
     --------------------
     gcs_flood_messages : datagrams read from sources while they flooded.
+    gcs_shed : of those, datagrams shed unparsed (the source had its share).
     gcs_deferred : answers that waited in the pacer's queue (went out in a later call).
     gcs_dropped : answers dropped because their destination's queue was full.
     gcs_coalesced : requests and answers folded into ones already under way (a list joined,
@@ -289,6 +292,7 @@ class CompanionCore:
         self._list = ListCursor()
         self._flood = FloodMeter(flood_rate_hz, flood_burst)
         self.gcs_flood_messages = 0
+        self.gcs_shed = 0
         self.gcs_deferred = 0
         self.gcs_dropped = 0
         self._drops_said: dict[Address, float] = {}  # destination -> wall s of its last drop
@@ -371,6 +375,17 @@ class CompanionCore:
         if queued:
             self._release(now_wall_s, min(queued, _RELEASE_PER_CALL), feed_list=False)
         return self._flush()
+
+    def gcs_admit(self, address: Address, now_wall_s: float) -> bool:
+        """Before parsing a datagram from ``address``: False to shed it (its source floods
+        and had its share, :meth:`hexlink.companion.flood.FloodMeter.admit`); it is counted
+        (``gcs_flood_messages``, ``gcs_shed``) and must not be handed to :meth:`on_gcs`."""
+        address = (address[0], address[1])
+        if self._flood.admit(address, now_wall_s):
+            return True
+        self.gcs_shed += 1
+        self.gcs_flood_messages += 1
+        return False
 
     def gcs_backlog(self, waiting: bool, now_wall_s: float) -> list[Send]:
         """The loop's word after a ground-station pass: ``waiting`` if it left datagrams

@@ -14,6 +14,11 @@ per message. :class:`FloodMeter` flags a source in either of two ways:
   left waiting (:meth:`FloodMeter.backlog`); input left waiting for ``backlog_s`` on end
   is a flood of the sources that made at least a quarter of what was read meanwhile.
 
+While a source floods, what it sends is answered at ``rate_hz`` at most (a token bucket
+of its own, :meth:`FloodMeter.admit`); the rest is shed: read and counted, never parsed.
+Shedding costs a read and a look-up, so the socket buffer drains at once and the other
+ground stations' datagrams do not wait behind thousands of the flood's.
+
 A flood ends once its source has been quiet for ``quiet_s`` (its bucket back under the
 burst for that long, no backlog it took part in), so a new flood after that is reported
 anew.
@@ -44,6 +49,7 @@ DEFAULT_QUIET_S = 1.0
 _BACKLOG_SHARE = 0.25  # of the datagrams read during a backlog, to be one of its sources
 _BACKLOG_MIN_READS = 10
 _MAX_SOURCES = 64  # sources tracked at once; quiet ones are forgotten first
+_ADMIT_BURST = 20.0  # datagrams a flooding source may have answered at once
 
 
 @dataclass(frozen=True)
@@ -57,7 +63,7 @@ class FloodStarted:
 
 
 class _Source:
-    __slots__ = ("busy_s", "count", "flooding", "last_s", "level", "since_s")
+    __slots__ = ("allowance", "busy_s", "count", "flooding", "last_s", "level", "since_s")
 
     def __init__(self, now_s: float):
         self.level = 0.0
@@ -66,6 +72,7 @@ class _Source:
         self.count = 0  # datagrams since then
         self.flooding = False
         self.busy_s = -1e300  # last time it was over its burst or read during a backlog
+        self.allowance = _ADMIT_BURST  # datagrams it may still have answered while flooding
 
 
 class FloodMeter:
@@ -118,6 +125,20 @@ class FloodMeter:
                 elapsed = now_s - source.since_s
                 return self._start(source, address, source.count / elapsed if elapsed > 0.0 else source.count)
         return None
+
+    def admit(self, address: Address, now_s: float) -> bool:
+        """Whether to answer a datagram from ``address`` (before parsing it): always for a
+        source that does not flood; for one that does, at ``rate_hz`` at most, and a shed
+        one is counted (:meth:`heard`) all the same."""
+        source = self._sources.get(address)
+        if source is None or not source.flooding:
+            return True
+        allowance = min(_ADMIT_BURST, source.allowance + max(0.0, now_s - source.last_s) * self.rate_hz)
+        admitted = allowance >= 1.0
+        source.allowance = allowance - 1.0 if admitted else allowance
+        if not admitted:
+            self.heard(address, now_s)
+        return admitted
 
     def backlog(self, waiting: bool, now_s: float) -> list[FloodStarted]:
         """After a ground-station pass: ``waiting`` if it left datagrams unread. Returns the

@@ -13,7 +13,10 @@ ground-station port. One pass, in this order:
    empty, or a plant datagram is waiting (checked after each one: the plant never waits
    behind more than one ground-station datagram). What is not read waits in the socket
    buffer (1 MB; beyond it the kernel drops, as any UDP link does), and once the input
-   budget is spent the loop waits on the plant socket alone. A datagram larger than
+   budget is spent the loop waits on the plant socket alone. A flooding source's datagrams
+   beyond its share are shed before parsing (:meth:`CompanionCore.gcs_admit`: a read and a
+   look-up each), so a flood drains from the buffer fast and the other stations' datagrams
+   do not wait behind it. A datagram larger than
    :data:`MAX_GCS_DATAGRAM_BYTES` is dropped unparsed (counted): parsing garbage costs per
    byte, and no ground station sends such a datagram.
 3. **Paced output.** The core's paced answers (:meth:`CompanionCore.paced`: parameter
@@ -76,6 +79,7 @@ MAX_GCS_DATAGRAM_BYTES = 2048
 """A ground-station datagram longer than this is dropped unparsed (MAVLink frames are at most
 280 bytes; a sender that packs several in a datagram stays within one Ethernet MTU)."""
 _PACED_CHUNK = 4  # paced datagrams asked for between two looks at the plant socket
+_SHED_PER_LOOK = 16  # shed datagrams (microseconds each) between two looks at the plant socket
 _INTERVAL_GAIN = 0.05  # first-order filter of the measured wall interval between states
 _MAX_INTERVAL_S = 0.1  # longer gaps are silences, not the state rate
 _HISTOGRAM_BIN_S = 1e-4
@@ -346,6 +350,7 @@ class CompanionLoop:
         """Ground-station datagrams, one by one, until ``deadline``, an empty socket or a
         plant datagram waiting; then tell the core whether some were left waiting."""
         core = self.core
+        shed = 0
         while True:
             got = link.receive_bytes_nowait()
             if got is None:
@@ -353,12 +358,21 @@ class CompanionLoop:
                 return
             data, address = got
             self.gcs_datagrams += 1
+            if not core.gcs_admit(address, self._wall()):
+                # Shed (a flooding source had its share; counted by the core): a read and a
+                # look-up, so the plant is looked at only every few of them.
+                shed += 1
+                if shed % _SHED_PER_LOOK == 0 and self._plant_waits():
+                    break
+                if self._wall() >= deadline:
+                    self.gcs_budget_cuts += 1
+                    break
+                continue
             if len(data) > MAX_GCS_DATAGRAM_BYTES:
                 self.gcs_oversize += 1
-                packets = []  # still counted by the flood meter
+                self._send(core.on_gcs([], address, self._wall()))  # still counted by the flood meter
             else:
-                packets = link.parse(data, address)
-            self._send(core.on_gcs(packets, address, self._wall()))
+                self._send(core.on_gcs(link.parse(data, address), address, self._wall()))
             if self._plant_waits():
                 break
             if self._wall() >= deadline:
