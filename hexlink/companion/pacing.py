@@ -268,7 +268,7 @@ class ListCursor:
 
     def take(self, n: int) -> list[int]:
         """The next (at most ``n``) indices to send, in order, wrapping round."""
-        out = []
+        out: list[int] = []
         while self.remaining > 0 and len(out) < n:
             out.append(self.next_index)
             self.next_index = (self.next_index + 1) % self.count
