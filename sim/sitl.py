@@ -59,6 +59,7 @@ from hexlink.mission.items import Mission
 from hexlink.navigation import flown_mission
 from hexlink.params import Params
 from hexlink.scripts import console_command
+from hexlink.signing import load_signing_key
 from hexlink.state import VehicleState
 from hexlink.tlog import TlogWriter
 from sim.closed_loop import RunConfig, RunResult
@@ -93,6 +94,8 @@ class SitlOptions:
     log_path: str | None = None
     home: tuple[float, float, float] | None = None  # geodetic home for the plant's GPS form
     plant_port: int = 0  # 0: any free port (the plant says which)
+    # MAVLink 2 signing on the plant link: the passphrase file both processes load.
+    plant_signing_key_file: str | None = None
     extra_plant_args: tuple[str, ...] = ()
     # Each line the plant writes to stderr, as it comes (still echoed to this stderr), for
     # callers that watch it (motor cuts); None: the plant writes to this stderr directly.
@@ -105,9 +108,16 @@ class SitlOptions:
 class PlantProcess:
     """``hexsim plant`` as a child process; a context manager that always stops it."""
 
-    def __init__(self, airframe_name: str, options: SitlOptions):
+    def __init__(self, airframe_name: str, options: SitlOptions,
+                 companion: tuple[str, int] | None = None):
         self.args = [*console_command("hexsim", "sim.cli"), "plant", "--port", str(options.plant_port),
                      "--airframe", airframe_name, "--exit-with-parent"]
+        if companion is not None:
+            # Pair with this companion's plant-link socket only: no other local process can
+            # take the plant, not even before the companion's first packet.
+            self.args.append(f"--companion={companion[0]}:{companion[1]}")
+        if options.plant_signing_key_file is not None:
+            self.args.append(f"--signing-key={options.plant_signing_key_file}")
         self.args += ["--lockstep"] if options.lockstep else [f"--speed={options.speed!r}"]
         if options.drop:
             self.args.append(f"--drop={options.drop!r}")
@@ -324,11 +334,14 @@ def _open_pair(stack: contextlib.ExitStack, airframe_name: str, options: SitlOpt
     The GCS port is bound first: a port in use ends the run before anything else exists.
     """
     gcs = stack.enter_context(open_gcs_link(options.gcs_port, options.signing_key, options.gcs_bind))
-    plant_link = stack.enter_context(open_plant_link())
+    plant_key = None
+    if options.plant_signing_key_file is not None:
+        plant_key = load_signing_key(options.plant_signing_key_file)
+    plant_link = stack.enter_context(open_plant_link(plant_key))
     log = stack.enter_context(TlogWriter(options.log_path)) if options.log_path else None
     if options.lockstep:
         stack.enter_context(_one_cpu())
-    plant = stack.enter_context(PlantProcess(airframe_name, options))
+    plant = stack.enter_context(PlantProcess(airframe_name, options, companion=plant_link.address))
     return gcs, plant_link, log, plant
 
 

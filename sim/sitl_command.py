@@ -38,6 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the plant loses each datagram in and out with probability P")
     parser.add_argument("--seed", type=int, default=None, metavar="N", help="seed of --drop's draws")
     add_companion_arguments(parser)
+    parser.add_argument("--plant-signing-key", metavar="FILE",
+                        help="sign the plant link between the two processes with this passphrase file "
+                             "(for a pair on a shared host); unsigned plant packets are refused both ways")
     add_flight_output_arguments(parser)
     aero_options.add_arguments(parser)  # the plant's wind and velocity-product options
 
@@ -57,9 +60,14 @@ def _options(args: argparse.Namespace, airframe: Airframe) -> SitlOptions:
         from hexlink.signing import load_signing_key
 
         key = load_signing_key(args.signing_key)
+    plant_key_file = args.plant_signing_key
+    if plant_key_file is not None:
+        from hexlink.signing import load_signing_key
+
+        load_signing_key(plant_key_file)  # one sentence now for a bad file, before any process starts
     return SitlOptions(lockstep=args.lockstep, speed=args.speed, drop=args.drop, seed=args.seed,
                        gcs_port=args.gcs_port, gcs_bind=args.gcs_bind, signing_key=key, log_path=args.log,
-                       extra_plant_args=plant_args)
+                       extra_plant_args=plant_args, plant_signing_key_file=plant_key_file)
 
 
 def run(args: argparse.Namespace) -> int:

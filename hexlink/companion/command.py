@@ -33,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plant", default=f"{DEFAULT_HOST}:{PLANT_PORT}", metavar="HOST:PORT",
                         help="where the plant listens (default: %(default)s)")
     add_companion_arguments(parser)
+    parser.add_argument("--plant-signing-key", metavar="FILE",
+                        help="sign the plant link with this passphrase file (give the plant the same "
+                             "file: hexsim plant --signing-key FILE); unsigned plant packets are refused")
     parser.add_argument("--mission", metavar="FILE",
                         help="fly FILE (.plan or QGC WPL 110) as soon as the plant answers, "
                              "without a ground station")
@@ -64,7 +67,12 @@ def run(args: argparse.Namespace) -> int:
 
                 key = load_signing_key(args.signing_key)
             gcs = stack.enter_context(open_gcs_link(args.gcs_port, key, args.gcs_bind))
-            plant = stack.enter_context(open_plant_link())
+            plant_key = None
+            if args.plant_signing_key:
+                from hexlink.signing import load_signing_key
+
+                plant_key = load_signing_key(args.plant_signing_key)
+            plant = stack.enter_context(open_plant_link(plant_key))
             # Opened once both ports are ours: a port in use leaves no empty log behind.
             log = stack.enter_context(TlogWriter(args.log)) if args.log else None
             vehicle = make_vehicle(airframe, None if mission is None else mission.home,

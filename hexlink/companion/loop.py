@@ -106,9 +106,17 @@ def open_gcs_link(port: int, signing_key: bytes | None = None, host: str = DEFAU
     return UdpEndpoint((host, port), push_to=push, signing_key=signing_key)
 
 
-def open_plant_link() -> UdpEndpoint:
-    """An ephemeral plant-side endpoint that decodes only what the companion reads."""
-    return UdpEndpoint((DEFAULT_HOST, 0), decode_ids=(mavlink.MAVLINK_MSG_ID_STATUSTEXT,))
+def open_plant_link(signing_key: bytes | None = None) -> UdpEndpoint:
+    """An ephemeral plant-side endpoint that decodes only what the companion reads.
+
+    With ``signing_key`` (the plant's ``--signing-key``) everything sent to the plant is
+    signed and everything received without a valid signature is refused at the link, so a
+    stranger on a shared host can neither feed the companion states nor read as the plant.
+    """
+    if signing_key is None:
+        return UdpEndpoint((DEFAULT_HOST, 0), decode_ids=(mavlink.MAVLINK_MSG_ID_STATUSTEXT,))
+    return UdpEndpoint((DEFAULT_HOST, 0), decode_ids=(mavlink.MAVLINK_MSG_ID_STATUSTEXT,),
+                       signing_key=signing_key, accept_unsigned=lambda msgid: False)
 
 
 class CompanionLoop:
