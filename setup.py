@@ -48,6 +48,7 @@ COMPILED_MODULES = [
     "hexlink/control/planar.py",
     "hexlink/control/lyapunov.py",
     "hexlink/control/omni_allocation.py",
+    "hexlink/control/attitude_shaper.py",
     "hexlink/control/omni.py",
     # The plants' physics: the 1 kHz inner loop of hexsim run and the SITL plant.
     "sim/integrate.py",

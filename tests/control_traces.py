@@ -21,7 +21,7 @@ MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 
 # name -> hexsim run arguments; together they reach every branch of the four controllers
 # that a flight reaches: corners, climbs, headings across +-pi, test 5's command noise,
-# model mismatch, saturated allocation.
+# model mismatch, saturated allocation, shaped attitude turns.
 FLIGHTS: dict[str, tuple[str, ...]] = {
     "path-test4-noise": ("seed000_test4.plan", "--controller", "path", "--noise", "3", "--max-time", "40"),
     "lelkov-test4": ("seed000_test4.plan", "--controller", "lelkov", "--max-time", "40"),
@@ -35,6 +35,9 @@ FLIGHTS: dict[str, tuple[str, ...]] = {
     "lyapunov-di-seed001-heavy": ("seed001_mission.plan", "--airframe", "omni-hex", "--controller",
                                   "lyapunov-di", "--timed", "8", "--max-time", "32",
                                   "--plant-mass-scale", "1.1", "--plant-inertia-scale", "1.2"),
+    # The attitude shaper: 168 deg steps about yaw, roll and pitch and back (shaped turns).
+    "lyapunov-large-steps": ("omni_large_steps.plan", "--airframe", "omni-hex", "--controller", "lyapunov",
+                             "--timed", "4", "--max-time", "24"),
 }
 
 

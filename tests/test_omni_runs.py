@@ -5,9 +5,9 @@ The paper's mission (seed 001, Section 4; missions/seed001_mission.plan) flown w
 position steps settle (2 %) within 6.5 s and attitude steps within 7.5 s, no overshoot, each
 command reached (1 cm, 0.5 deg), and position and attitude decoupled (under 2 cm of move
 during the pure rotations, under 0.5 deg during the pure translations). Also: a large
-(> 150 deg) attitude step, model mismatch with and without the disturbance estimate, the
-controller's sequencing, the segment metrics on synthetic step responses, the CLI's
-one-sentence errors, and the Euler-123 conversion the plots use.
+(> 150 deg) attitude step (shaped, without overshoot), model mismatch with and without the
+disturbance estimate, the controller's sequencing, the segment metrics on synthetic step
+responses, the CLI's one-sentence errors, and the Euler-123 conversion the plots use.
 """
 
 from __future__ import annotations
@@ -194,6 +194,8 @@ def test_170_deg_step_completes_without_blow_up():
     assert big.attitude_step_deg == pytest.approx(170.0, abs=1e-6)
     assert big.attitude_settling_s is not None and big.final_attitude_error_deg < 0.5
     assert big.max_position_deviation_m < 0.05
+    # Shaped into a rate- and acceleration-limited turn (tests/test_attitude_shaping.py).
+    assert big.attitude_overshoot_pct <= 1.0
 
 
 # --- the controller: sequencing, smoother, purity --------------------------------------------

@@ -12,6 +12,16 @@ erratum 8) the step is replaced by a minimum-jerk move of that duration from the
 command, with the matching velocity and acceleration feed-forward (eq. 25's ``v_bar_dot``,
 eq. 28's ``w_bar`` and ``w_bar_dot``), so the force does not jump at the switch.
 
+Large rotations
+---------------
+A step command whose attitude turns by more than the Gibbs bound's angle (120 deg) is
+shaped (``attitude_shaping``, on by default): the attitude reference turns from the attitude
+in force to the goal about the step's axis with bounded rate and acceleration, and eq. 29
+tracks it with its angular rate and acceleration feed-forward, so it settles without going
+past the goal (:mod:`hexlink.control.attitude_shaper`). Smaller steps, every step of the
+paper's mission among them, are the paper's steps, untouched. The minimum-jerk smoother,
+when on, shapes every step itself.
+
 Sequencing
 ----------
 * Arrival (default): the current item is reached when the position is inside its
@@ -35,6 +45,16 @@ from typing import NamedTuple
 
 from hexlink.airframe import OmniHexParams
 from hexlink.control.arrival import NOT_HOLDING, hold_step, inside_radius
+from hexlink.control.attitude_shaper import (
+    NO_TURN,
+    ShapedTurn,
+    exp_rotation,
+    plan_turn,
+    rotation_vector,
+    shaped_attitude,
+    shaper_limits,
+    turn_active,
+)
 from hexlink.control.lyapunov import (
     LyapunovDIMemory,
     LyapunovGains,
@@ -79,6 +99,8 @@ class OmniMemory(NamedTuple):
     from_position_ned_m, from_quaternion : the command in force at that switch (where the
         optional smoother starts from)
     observer : ``lyapunov-di``'s disturbance observer (unused by ``lyapunov``)
+    turn : the attitude shaper's plan for the current item (:data:`NO_TURN` when its step is
+        the paper's, or the smoother is on)
     """
 
     start_time_s: float
@@ -90,6 +112,7 @@ class OmniMemory(NamedTuple):
     from_position_ned_m: Vec3
     from_quaternion: Quat
     observer: LyapunovDIMemory
+    turn: ShapedTurn
 
 
 class OmniStepInfo(NamedTuple):
@@ -130,27 +153,8 @@ def min_jerk(tau: float) -> tuple[float, float, float]:
     )
 
 
-def _rotation_vector(q: Quat) -> Vec3:
-    """theta * n of a unit quaternion on the short way (|theta| <= pi)."""
-    w, x, y, z = q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
-    s = math.sqrt(x * x + y * y + z * z)
-    if s < 1e-12:
-        return (2.0 * x, 2.0 * y, 2.0 * z)
-    k = 2.0 * math.atan2(s, w) / s
-    return (k * x, k * y, k * z)
-
-
 def _scaled(k: float, v: Vec3) -> Vec3:
     return k * v[0], k * v[1], k * v[2]
-
-
-def _exp(v: Vec3) -> Quat:
-    """Unit quaternion of the rotation vector v (inverse of :func:`_rotation_vector`)."""
-    angle = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    if angle < 1e-12:
-        return (1.0, 0.5 * v[0], 0.5 * v[1], 0.5 * v[2])
-    k = math.sin(0.5 * angle) / angle
-    return (math.cos(0.5 * angle), k * v[0], k * v[1], k * v[2])
 
 
 def _angle(q: Quat, goal: Quat) -> float:
@@ -177,6 +181,8 @@ class OmniController:
     timed_s : None for arrival sequencing, else the paper's fixed period per item, s
     attitude_tolerance_rad : the attitude half of the arrival test
     smoothing_s : None for the paper's steps, else the duration of the minimum-jerk move
+    attitude_shaping : shape attitude steps beyond the Gibbs bound's angle into a rate- and
+        acceleration-limited turn (steps only, not with the smoother; module docstring)
     """
 
     name: str
@@ -188,6 +194,7 @@ class OmniController:
     timed_s: float | None = None
     attitude_tolerance_rad: float = DEFAULT_ATTITUDE_TOLERANCE_RAD
     smoothing_s: float | None = None
+    attitude_shaping: bool = True
 
     def __post_init__(self) -> None:
         if self.timed_s is not None and not (math.isfinite(self.timed_s) and self.timed_s > 0.0):
@@ -221,8 +228,15 @@ class OmniController:
             yaw = self.route.yaw_goal_rad[i]
             goals.append(euler_to_quat(roll, pitch, yaw0 if yaw is None else yaw))
         index = min(1, self.route.last)
+        turn = self._plan_turn(state.quaternion, goals[index], state.time_s)
         return OmniMemory(state.time_s, tuple(goals), index, NOT_HOLDING, self.route.last == 0,
-                          state.time_s, state.position_ned_m, state.quaternion, LyapunovDIMemory())
+                          state.time_s, state.position_ned_m, state.quaternion, LyapunovDIMemory(), turn)
+
+    def _plan_turn(self, from_quaternion: Quat, goal: Quat, t: float) -> ShapedTurn:
+        """The shaper's plan for a step from the attitude in force to ``goal`` at t."""
+        if not self.attitude_shaping or self.smoothing_s is not None:
+            return NO_TURN
+        return plan_turn(from_quaternion, goal, t, shaper_limits(self.model, self.gains))
 
     # --- sequencing --------------------------------------------------------------------
 
@@ -255,10 +269,14 @@ class OmniController:
         return index, hold_until, done
 
     def _command(self, memory: OmniMemory, t: float) -> PoseCommand:
-        """The pose command at t: a step (the paper) or the minimum-jerk reference."""
+        """The pose command at t: a step (the paper), the step with its attitude shaped
+        (large rotations), or the minimum-jerk reference."""
         goal_p = self.route.vertices[memory.vertex]
         goal_q = memory.goal_quaternions[memory.vertex]
         if self.smoothing_s is None:
+            if turn_active(memory.turn, t):
+                quaternion, rates, accelerations = shaped_attitude(memory.turn, t, self.control_period_s)
+                return PoseCommand(goal_p, quaternion, _ZERO3, rates, _ZERO3, accelerations)
             return PoseCommand(goal_p, goal_q)
         duration = self.smoothing_s
         s, ds, dds = min_jerk((t - memory.switch_time_s) / duration)
@@ -267,8 +285,8 @@ class OmniController:
         delta = (goal_p[0] - a[0], goal_p[1] - a[1], goal_p[2] - a[2])
         rel = quat_multiply((memory.from_quaternion[0], -memory.from_quaternion[1],
                              -memory.from_quaternion[2], -memory.from_quaternion[3]), goal_q)
-        turn = _rotation_vector(rel)  # a fixed axis: the same in the from- and desired frames
-        quaternion = quat_multiply(memory.from_quaternion, _exp(_scaled(s, turn)))
+        turn = rotation_vector(rel)  # a fixed axis: the same in the from- and desired frames
+        quaternion = quat_multiply(memory.from_quaternion, exp_rotation(_scaled(s, turn)))
         return PoseCommand(
             (a[0] + s * delta[0], a[1] + s * delta[1], a[2] + s * delta[2]),
             quaternion,
@@ -295,11 +313,12 @@ class OmniController:
         t = state.time_s
         index, hold_until, done = self._sequence(state, memory)
         if index != memory.vertex:
-            # The smoother starts from the command in force at the switch.
+            # The smoother and the attitude shaper start from the command in force at the switch.
             previous = self._command(memory, t)
             memory = memory._replace(vertex=index, switch_time_s=t,
                                      from_position_ned_m=previous.position_ned_m,
-                                     from_quaternion=previous.quaternion)
+                                     from_quaternion=previous.quaternion,
+                                     turn=self._plan_turn(previous.quaternion, memory.goal_quaternions[index], t))
         memory = memory._replace(hold_until_s=hold_until, done=done)
         command = self._command(memory, t)
         if self.name == "lyapunov":
