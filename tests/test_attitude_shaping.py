@@ -245,3 +245,21 @@ def test_the_shapers_memory_pickles_and_flies_on_identically():
     twin, twin_memory = pickle.loads(pickle.dumps((controller, memory)))
     later = state._replace(time_s=state.time_s + DT)
     assert twin.step(later, twin_memory) == controller.step(later, memory)
+
+
+def test_a_vehicle_at_the_rate_limit_whose_reference_stops_stays_under_the_gibbs_bound():
+    """The rate limit's reason: turning at sqrt(k) s_max with the reference stopped where the
+    vehicle is (a hold, a rebuilt controller), eq. 32 keeps the error under 120 deg."""
+    from omni_loop import fly, make_controller
+
+    from hexlink.control.lyapunov import PoseCommand
+    from sim.omni_hex import initial_state
+
+    x0 = list(initial_state((0.0, 0.0, -10.0)))
+    axis = np.array([1.0, -2.0, 0.5]) / np.linalg.norm([1.0, -2.0, 0.5])
+    x0[10:13] = (LIMITS.rate_radps * axis).tolist()  # FRD body rates
+    hold = [(0.0, PoseCommand((0.0, 0.0, -10.0), LEVEL))]
+    trace = fly(make_controller("lyapunov", PARAMS), PARAMS, hold, 6.0, x0=x0)
+    errors = [_angle_deg(LEVEL, tuple(x[6:10])) for x in trace.x]
+    assert max(errors) < math.degrees(LIMITS.engage_angle_rad)
+    assert trace.saturated == 0 and errors[-1] < 10.0
