@@ -125,11 +125,13 @@ def pack_controls(mav, time_us: int, thrusts_n: Sequence[float], airframe: Airfr
 
     ``flags`` bit 0 (lockstep) is always set: the companion answers every state it is
     given, which is all lockstep asks of it; the plant decides the mode. Packed with
-    ``mav``'s identity and next sequence number (``mav.seq`` moves on).
+    ``mav``'s identity and next sequence number (``mav.seq`` moves on), and signed when
+    ``mav`` signs (a plant link with ``--plant-signing-key``).
     """
     controls = normalized_controls(thrusts_n, airframe) + list(_ZERO_CONTROLS[:10]) if flying else _ZERO_CONTROLS
+    signing = mav.signing if mav.signing.sign_outgoing else None
     data = CONTROLS_LAYOUT.pack(mav.seq, mav.srcSystem, mav.srcComponent, time_us, _LOCKSTEP,
-                                *controls, _ARMED if flying else 0)
+                                *controls, _ARMED if flying else 0, signing=signing)
     mav.seq = (mav.seq + 1) & 0xFF
     return data
 

@@ -19,6 +19,7 @@ import socket
 import subprocess
 import threading
 import time
+from pathlib import Path
 
 import pytest
 from sitl_helpers import Process, free_udp_port, hexsim_command, wait_until
@@ -636,3 +637,21 @@ def test_hexsim_plant_bad_link_options_are_one_sentence(argv, sentence):
     with Process(hexsim_command("plant", "--port", "0", *argv)) as plant:
         assert plant.wait(20.0) == 2
         assert plant.stderr == [sentence]
+
+
+def test_a_sitl_pair_with_a_signed_plant_link_flies_as_an_unsigned_one(tmp_path):
+    """hexlink sitl --plant-signing-key: both processes sign the plant link (the plant pairs
+    with the launcher's own socket only); the flight is the unsigned flight, to the bit."""
+    from hexlink.mission.files import load_mission
+    from sim.sitl import SitlOptions, fly_sitl
+
+    key_file = tmp_path / "plant.key"
+    key_file.write_text("plant link passphrase\n")
+    mission = load_mission(Path(__file__).resolve().parents[1] / "missions" / "seed000_test1.plan")
+    runs = [fly_sitl(mission, PlanarHexParams(), "planar-hex", "path",
+                     SitlOptions(lockstep=True, gcs_port=free_udp_port(), plant_signing_key_file=key))
+            for key in (str(key_file), None)]
+    signed, plain = (run.result for run in runs)
+    assert signed.status.value == plain.status.value == "completed"
+    assert signed.trace.thrusts_n == plain.trace.thrusts_n
+    assert runs[0].link["plant_link_bad_packets"] == 0
