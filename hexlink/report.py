@@ -277,8 +277,10 @@ def make_report(log_path: str | Path, png_path: str | Path | None = None, *,
     -------
     dict, JSON-ready: ``samples`` (track samples), ``duration_s`` (track span),
     ``offset_m`` ({mean, std, max} in m, or None without a mission), ``waypoints``
-    (count), and details: ``log``, ``records``, ``log_duration_s``, ``source``,
-    ``waypoints_ned_m``, ``offset_samples``, ``offset_window_s``, ``last_waypoint_reached``,
+    (count), and details: ``log``, ``records``, ``log_duration_s``, ``source`` (which
+    message gave the track, attitude, motors, home, mission), ``position_coverage`` (the
+    fraction of the flight each position message covers: the track is the one that covers
+    it, see :func:`hexlink.tlog.extract_flight`), ``waypoints_ned_m``, ``offset_samples``, ``offset_window_s``, ``last_waypoint_reached``,
     ``notes`` (sentences: what is missing or was left out), ``png``.
 
     Raises
@@ -327,11 +329,12 @@ def _as_dict(log_path, png_path, flight: Flight, waypoints: list[Waypoint],
         "records": flight.records,
         "log_duration_s": round((flight.end_time_us - flight.start_time_us) / 1e6, 3),
         "source": dict(flight.source),
+        "position_coverage": dict(flight.position_coverage),
         "waypoints_ned_m": [[round(c, 3) for c in w.position_ned_m] for w in waypoints],
         "offset_samples": 0 if trace is None else len(trace.offset_m),
         "offset_window_s": window,
         "last_waypoint_reached": None if trace is None else trace.reached_last,
-        "notes": list(flight.warnings) + list(flight.missing) + notes,
+        "notes": list(flight.warnings) + list(flight.notes) + list(flight.missing) + notes,
         "png": None if png_path is None else str(png_path),
     }
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import importlib
 import struct
 from collections import Counter, defaultdict
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
@@ -27,10 +27,14 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pymap3d
+from fastcrc import crc16
 
 from hexlink.errors import HexlinkError
 from hexlink.geometry import quat_to_euler
 from hexlink.mission.items import GLOBAL_FRAMES, MissionItem
+from hexlink.wire import MessageLayout, WireMessage
+
+_mcrf4xx = crc16.mcrf4xx
 
 if TYPE_CHECKING:  # annotations only, never evaluated at run time (typing.Self is 3.11+)
     from pymavlink.dialects.v20.ardupilotmega import MAVLink_message
@@ -38,10 +42,12 @@ if TYPE_CHECKING:  # annotations only, never evaluated at run time (typing.Self 
 
 __all__ = [
     "ATTITUDE_SOURCES",
+    "FAST_TYPES",
     "MOTOR_SOURCES",
     "TRACK_SOURCES",
     "Flight",
     "LogRecord",
+    "Table",
     "TlogError",
     "TlogReader",
     "TlogWriter",
@@ -64,14 +70,21 @@ _MAX_PACKET = _V2_OVERHEAD + 255 + _V2_SIGNATURE_LEN
 _SNIFF_BYTES = 65536  # a tlog must show a valid record this early, or it is not a tlog
 _MAX_TIME_US = (1 << 64) - 1
 
+# Decoded by their precompiled wire layout (hexlink.wire.MessageLayout) into WireMessage
+# records instead of by pymavlink: the plant link's 250 Hz messages and the telemetry a
+# flight is made of, which are nearly every record of a hexlink log. pymavlink's decode
+# spends most of its time turning arrays (ODOMETRY's covariances, controls[16]) into lists.
+FAST_TYPES = ("ODOMETRY", "HIL_STATE_QUATERNION", "HIL_ACTUATOR_CONTROLS", "ATTITUDE",
+              "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
+              "ACTUATOR_OUTPUT_STATUS", "SERVO_OUTPUT_RAW")
+
 # Which messages give which quantity, best first (the first one present wins).
 TRACK_SOURCES = ("ODOMETRY", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT")
 ATTITUDE_SOURCES = ("ATTITUDE", "ATTITUDE_QUATERNION", "ODOMETRY")
 MOTOR_SOURCES = ("ACTUATOR_OUTPUT_STATUS", "HIL_ACTUATOR_CONTROLS", "SERVO_OUTPUT_RAW")
 _MISSION_TYPES = ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM")
-_FLIGHT_TYPES = frozenset(
-    TRACK_SOURCES + ATTITUDE_SOURCES + MOTOR_SOURCES + _MISSION_TYPES + ("HOME_POSITION", "HEARTBEAT")
-)
+_TABLE_TYPES = TRACK_SOURCES + ATTITUDE_SOURCES + MOTOR_SOURCES  # read as tables, not messages
+_FLIGHT_TYPES = frozenset(_TABLE_TYPES + _MISSION_TYPES + ("HOME_POSITION", "HEARTBEAT"))
 _HEXROTOR_MOTORS = 6
 _MOTOR_UNITS = {
     "ACTUATOR_OUTPUT_STATUS": "as sent in ACTUATOR_OUTPUT_STATUS",
@@ -86,11 +99,28 @@ class TlogError(HexlinkError):
     """A log that cannot be read; the message is one sentence naming the file."""
 
 
+class Table(NamedTuple):
+    """The records of one message type as arrays, in file order (:meth:`TlogReader.tables`).
+
+    Attributes
+    ----------
+    time_us : (N,) int64, the records' timestamps, microseconds.
+    source : (N,) int64, sender as ``system << 8 | component``.
+    values : (N,) structured array of the wire fields by name (arrays as sub-arrays,
+        ``values["controls"]`` is (N, 16)); MessageLayout.dtype.
+    """
+
+    time_us: np.ndarray
+    source: np.ndarray
+    values: np.ndarray
+
+
 class LogRecord(NamedTuple):
-    """One record: its timestamp (microseconds, the log's clock) and the decoded message."""
+    """One record: its timestamp (microseconds, the log's clock) and the decoded message,
+    a :class:`~hexlink.wire.WireMessage` for the :data:`FAST_TYPES`, else pymavlink's."""
 
     time_us: int
-    msg: MAVLink_message
+    msg: MAVLink_message | WireMessage
 
 
 # --------------------------------------------------------------------------------------
@@ -204,13 +234,20 @@ class TlogReader:
     """
 
     def __init__(self, path: str | Path, *, types: Iterable[str] | None = None,
-                 dialect: str = "ardupilotmega"):
+                 dialect: str = "ardupilotmega", fast: bool = True):
         self.path = Path(path)
         self._mod = _dialect(dialect)
         self._map = self._mod.mavlink_map
         self._mav = self._mod.MAVLink(None)
         self._mav.robust_parsing = True
-        self._wanted = None if types is None else self._ids_of(types)
+        by_name = {cls.msgname: msg_id for msg_id, cls in self._map.items()}
+        self._wanted = None if types is None else frozenset(by_name[n] for n in types if n in by_name)
+        # id -> (checked unpack, message maker) of the types decoded by their wire layout
+        self._fast: dict[int, tuple[Callable, Callable, MessageLayout]] = {}
+        for name in FAST_TYPES if fast else ():
+            if name in by_name:
+                cls = WireMessage.class_for(self._map[by_name[name]])
+                self._fast[by_name[name]] = (cls.layout.unpack_checked, cls.of, cls.layout)
         self._data = _read_log_bytes(self.path)
         self.records = 0
         self.filtered = 0
@@ -221,10 +258,9 @@ class TlogReader:
         self.first_time_us: int | None = None
         self.last_time_us: int | None = None
         self._pos = self._first_record_offset()
-
-    def _ids_of(self, types: Iterable[str]) -> frozenset[int]:
-        by_name = {cls.msgname: msg_id for msg_id, cls in self._map.items()}
-        return frozenset(by_name[name] for name in types if name in by_name)
+        self._entries: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._taken = 0  # index entries taken so far
+        self._iterator: Iterator[LogRecord] | None = None
 
     # -- framing ------------------------------------------------------------------------
 
@@ -316,64 +352,222 @@ class TlogReader:
         self.skipped_bytes += found - pos
         self._pos = found
 
-    # -- iteration ----------------------------------------------------------------------
+    # -- the index ----------------------------------------------------------------------
+    #
+    # The log is framed once, before the first record is taken: the offset of every record
+    # that will be stepped to, in file order. A stretch of clean records (each one whole,
+    # and a magic byte where the next would start) is followed with numpy, all at once: in
+    # such a stretch every record's successor is its end whatever it holds, because the
+    # loop above steps to the end of a record whose next one looks framed, CRC good or
+    # bad. Wherever a record is not clean, the record-by-record rules (_packet_end,
+    # _next_looks_framed, _crc_ok, _resync) decide, as they always did, and the index goes
+    # on from where they land. CRCs of the records to decode are checked when they are
+    # taken, by the iterator or by tables().
 
-    def __iter__(self) -> TlogReader:
-        return self
-
-    def __next__(self) -> LogRecord:
+    def _frame(self) -> None:
+        """Build the index: ``self._entries``, the records' (positions, ends, ids)."""
         data = self._data
-        while self._pos < len(data):
-            pos = self._pos
-            end = self._packet_end(pos)
-            if end is None or end > len(data):
-                self._resync(pos)
-                continue
-            record = self._take(pos, end)
-            if record is not None:
-                return record
-        raise StopIteration
+        size = len(data)
+        arr = np.frombuffer(data, dtype=np.uint8)
+        after = arr[_HEADER_LEN:]
+        starts = np.flatnonzero((after == _MAGIC_V2) | (after == _MAGIC_V1))  # candidates
+        stx = starts + _HEADER_LEN
+        head = np.minimum(stx, size - 3) if size >= 3 else stx
+        has_header = stx + 2 < size
+        v2 = arr[stx] == _MAGIC_V2
+        length = arr[head + 1].astype(np.int64)
+        signed = np.where(arr[head + 2] & _V2_IFLAG_SIGNED, _V2_SIGNATURE_LEN, 0)
+        ends = np.where(v2, stx + _V2_OVERHEAD + length + signed, stx + _V1_OVERHEAD + length)
+        ends[~has_header] = size + 1
+        whole = ends <= size
+        follower = arr[np.minimum(ends + _HEADER_LEN, size - 1)]
+        next_framed = (size - ends <= _HEADER_LEN) | (follower == _MAGIC_V2) | (follower == _MAGIC_V1)
+        clean = (whole & next_framed).tolist()
+        successor = np.searchsorted(starts, ends)
+        inside = successor < len(starts)
+        successor[~inside] = -1
+        successor[inside & (starts[np.minimum(successor, len(starts) - 1)] != ends)] = -1
+        successor_of = successor.tolist()
 
-    def _take(self, pos: int, end: int) -> LogRecord | None:
-        """Consume the record at ``pos``; return it if it is one to yield."""
+        chain: list[int] = []  # candidate numbers of the records, in file order
+        take = chain.append
+        while self._pos < size:
+            pos = self._pos
+            i = int(np.searchsorted(starts, pos))
+            i = i if i < len(starts) and starts[i] == pos else -1
+            taken = len(chain)
+            while i >= 0 and clean[i]:
+                take(i)
+                i = successor_of[i]
+            if len(chain) > taken:
+                self._pos = int(ends[chain[-1]])
+            elif self._step(pos):  # a record that is not clean, by the old rules
+                take(i)  # a record has a magic byte after its timestamp: a candidate
+        picked = np.asarray(chain, dtype=np.int64)
+        positions = starts[picked]
+        magic_v2 = v2[picked]
+        at = positions + _HEADER_LEN
+        ids = np.where(magic_v2, arr[np.minimum(at + 7, size - 1)].astype(np.int64)
+                       | arr[np.minimum(at + 8, size - 1)].astype(np.int64) << 8
+                       | arr[np.minimum(at + 9, size - 1)].astype(np.int64) << 16,
+                       arr[np.minimum(at + 5, size - 1)])
+        self._entries = (positions, ends[picked], ids)
+
+    def _step(self, pos: int) -> bool:
+        """One record that is not clean, by the record-by-record rules: True if it is a
+        record to step over (to decode, or to count), False if the reader resynchronised."""
+        data = self._data
+        end = self._packet_end(pos)
+        if end is None or end > len(data):
+            self._resync(pos)
+            return False
         msg_id = self._msg_id(pos)
         known = msg_id in self._map
         if known and (self._wanted is None or msg_id in self._wanted):
-            try:
-                msg = self._mav.decode(bytearray(self._data[pos + _HEADER_LEN:end]))
-            except self._mod.MAVError:
-                msg = None
-            if msg is not None:
-                return self._accept(pos, end, msg)
-            if self._next_looks_framed(end):
-                self.bad_crc += 1
-                self._pos = end
-            else:
-                self._resync(pos)
-            return None
-        if self._next_looks_framed(end) or (known and self._crc_ok(pos, end, msg_id)):
-            if known:
+            good = self._decode(msg_id, data[pos + _HEADER_LEN:end]) is not None
+        else:
+            good = known and self._crc_ok(pos, end, msg_id)
+        if self._next_looks_framed(end) or good:
+            self._pos = end
+            return True
+        self._resync(pos)
+        return False
+
+    def _decode(self, msg_id: int, raw: bytes):
+        """The message of a framed packet of a known id, or None (bad checksum)."""
+        decoder = self._fast.get(msg_id)
+        if decoder is None:
+            return self._pymavlink_decode(raw)
+        values = decoder[0](raw)
+        return None if values is None else decoder[1](raw, values)
+
+    def _index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if self._entries is None:
+            self._frame()
+        return self._entries
+
+    # -- iteration ----------------------------------------------------------------------
+
+    def __iter__(self) -> Iterator[LogRecord]:
+        if self._iterator is None:
+            self._iterator = self._records()
+        return self._iterator
+
+    def __next__(self) -> LogRecord:
+        return next(iter(self))
+
+    def _records(self) -> Iterator[LogRecord]:
+        """The records, in file order, from the index; the counters move as they are taken."""
+        positions, ends, ids = self._index()
+        data = self._data
+        known_ids = self._map
+        wanted = self._wanted
+        decode = self._decode
+        timestamp = _HEADER.unpack_from
+        record = tuple.__new__
+        for k, pos, end, msg_id in zip(range(self._taken, len(positions)), positions[self._taken:].tolist(),
+                                       ends[self._taken:].tolist(), ids[self._taken:].tolist()):
+            self._taken = k + 1
+            known = msg_id in known_ids
+            if known and (wanted is None or msg_id in wanted):
+                msg = decode(msg_id, data[pos + _HEADER_LEN:end])
+                if msg is None:
+                    self.bad_crc += 1
+                    continue
+                self.records += 1
+            elif known:
                 self.filtered += 1
+                msg = None
             else:
                 self.unknown_ids[msg_id] += 1
-            self._note_time(pos)
-            self._pos = end
-        else:
-            self._resync(pos)
-        return None
+                msg = None
+            time_us = timestamp(data, pos)[0]
+            if self.first_time_us is None:
+                self.first_time_us = time_us
+            self.last_time_us = time_us
+            if msg is not None:
+                yield record(LogRecord, (time_us, msg))
 
-    def _accept(self, pos: int, end: int, msg: MAVLink_message) -> LogRecord:
-        time_us = self._note_time(pos)
-        self.records += 1
-        self._pos = end
-        return LogRecord(time_us, msg)
+    # -- tables -------------------------------------------------------------------------
 
-    def _note_time(self, pos: int) -> int:
-        time_us = _HEADER.unpack_from(self._data, pos)[0]
-        if self.first_time_us is None:
-            self.first_time_us = time_us
-        self.last_time_us = time_us
-        return time_us
+    def tables(self, names: Iterable[str]) -> tuple[dict[str, Table], list[LogRecord]]:
+        """Take every record left at once: those of the types ``names`` (of the
+        :data:`FAST_TYPES` asked for) as one :class:`Table` per type, every other one as
+        the iterator would give it. The counters end as a full iteration leaves them.
+
+        What :func:`extract_flight` reads a log with: no message object per record.
+
+        Returns
+        -------
+        dict, type name -> Table (types without records left out), and the list of the
+        other records, in file order.
+        """
+        positions, ends, ids = self._index()
+        rest = slice(self._taken, len(positions))
+        positions, ends, ids = positions[rest], ends[rest], ids[rest]
+        self._taken = rest.stop
+        self._iterator = iter(())  # nothing left to iterate
+        known = np.isin(ids, np.fromiter(self._map, dtype=np.int64))
+        wanted = known if self._wanted is None else known & np.isin(ids, np.fromiter(self._wanted, dtype=np.int64))
+        by_name = {self._map[i].msgname: i for i in self._fast}
+        as_table = {by_name[n] for n in names if n in by_name} & (set(self._wanted) if self._wanted is not None
+                                                                   else set(self._fast))
+        in_table = np.isin(ids, np.fromiter(as_table, dtype=np.int64)) if as_table else np.zeros(len(ids), bool)
+        good = np.ones(len(ids), dtype=bool)
+        others: list[tuple[int, object]] = []
+        data = self._data
+        for k in np.flatnonzero(wanted & ~in_table).tolist():  # few: one message each
+            msg = self._decode(int(ids[k]), data[int(positions[k]) + _HEADER_LEN:int(ends[k])])
+            good[k] = msg is not None
+            if msg is not None:
+                others.append((k, msg))
+        table_rows = np.flatnonzero(in_table)
+        good[table_rows] = self._crcs_ok(positions[table_rows], ends[table_rows], ids[table_rows])
+        self.bad_crc += int(np.count_nonzero(wanted & ~good))
+        self.records += int(np.count_nonzero(wanted & good))
+        self.filtered += int(np.count_nonzero(known & ~wanted))
+        self.unknown_ids.update(dict(zip(*(v.tolist() for v in np.unique(ids[~known], return_counts=True)))))
+        noted = np.flatnonzero(good)
+        times = _timestamps(data, positions[noted])
+        if len(noted):
+            if self.first_time_us is None:
+                self.first_time_us = int(times[0])
+            self.last_time_us = int(times[-1])
+        time_of = dict(zip(noted.tolist(), times.tolist())) if others else {}
+        records = [tuple.__new__(LogRecord, (time_of[k], msg)) for k, msg in others]
+        tables = {}
+        for msg_id in sorted(as_table):
+            rows = table_rows[(ids[table_rows] == msg_id) & good[table_rows]]
+            if len(rows):
+                layout = self._fast[msg_id][2]
+                tables[layout.name] = Table(_timestamps(data, positions[rows]),
+                                            _sources(data, positions[rows]),
+                                            layout.unpack_many(data, positions[rows] + _HEADER_LEN,
+                                                               ends[rows]))
+        return tables, records
+
+    def _crcs_ok(self, positions: np.ndarray, ends: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        """Whether each record's checksum is right (records of known ids): pymavlink's
+        check, :meth:`hexlink.wire.MessageLayout.unpack_checked`'s, one C call per record."""
+        data = self._data
+        arr = np.frombuffer(data, dtype=np.uint8)
+        stx = positions + _HEADER_LEN
+        signed = (arr[stx] == _MAGIC_V2) & (arr[stx + 2] & _V2_IFLAG_SIGNED != 0)
+        crc_ends = ends - 2 - np.where(signed, _V2_SIGNATURE_LEN, 0)
+        stored = arr[crc_ends].astype(np.int64) | arr[crc_ends + 1].astype(np.int64) << 8
+        extra = {msg_id: bytes((self._map[msg_id].crc_extra,)) for msg_id in np.unique(ids).tolist()}
+        crc = _mcrf4xx
+        computed = [crc(extra[i], crc(data[s:e])) for s, e, i in zip((stx + 1).tolist(), crc_ends.tolist(),
+                                                                     ids.tolist())]
+        return np.asarray(computed, dtype=np.int64).reshape(-1) == stored
+
+    def _pymavlink_decode(self, raw: bytes) -> MAVLink_message | None:
+        """pymavlink's message of a framed packet of a known id; None if its checksum (or
+        payload) is bad."""
+        try:
+            return self._mav.decode(bytearray(raw))
+        except self._mod.MAVError:
+            return None
 
     @property
     def warnings(self) -> list[str]:
@@ -393,7 +587,7 @@ class TlogReader:
 
 
 def read_tlog(path: str | Path, *, types: Iterable[str] | None = None,
-              dialect: str = "ardupilotmega") -> TlogReader:
+              dialect: str = "ardupilotmega", fast: bool = True) -> TlogReader:
     """Read a ``.tlog`` as :class:`LogRecord` ``(time_us, msg)`` tuples, in file order.
 
     Unknown message ids and records with a bad CRC are skipped and counted; after damage
@@ -407,6 +601,10 @@ def read_tlog(path: str | Path, *, types: Iterable[str] | None = None,
         much faster); None decodes everything.
     dialect : pymavlink MAVLink 2 dialect; ``ardupilotmega`` (default) includes
         ``common``.
+    fast : decode the :data:`FAST_TYPES` with their precompiled wire layouts into
+        :class:`~hexlink.wire.WireMessage` objects (same field names, ``get_type()``,
+        ``get_msgbuf()``, ``get_srcSystem()``, ``pack()``; about ten times faster); False
+        makes every message pymavlink's. The checksum is checked either way.
 
     Returns
     -------
@@ -418,7 +616,24 @@ def read_tlog(path: str | Path, *, types: Iterable[str] | None = None,
         Missing, unreadable or empty file, or one with no valid MAVLink record in its first
         64 KiB (a text file, a mission file, random bytes). Raised here, not on iteration.
     """
-    return TlogReader(path, types=types, dialect=dialect)
+    return TlogReader(path, types=types, dialect=dialect, fast=fast)
+
+
+def _timestamps(data: bytes, positions: np.ndarray) -> np.ndarray:
+    """(N,) int64 record timestamps (big-endian u64 at each position), microseconds."""
+    if not len(positions):
+        return np.zeros(0, dtype=np.int64)
+    arr = np.frombuffer(data, dtype=np.uint8)
+    rows = arr[positions[:, None] + np.arange(_HEADER_LEN)]
+    return rows.view(">u8").ravel().astype(np.int64)
+
+
+def _sources(data: bytes, positions: np.ndarray) -> np.ndarray:
+    """(N,) ``system << 8 | component`` of the packets of the records at ``positions``."""
+    arr = np.frombuffer(data, dtype=np.uint8)
+    stx = positions + _HEADER_LEN
+    offset = np.where(arr[stx] == _MAGIC_V2, 5, 3)
+    return arr[stx + offset].astype(np.int64) << 8 | arr[stx + offset + 1]
 
 
 def _read_log_bytes(path: Path) -> bytes:
@@ -488,6 +703,10 @@ class Flight:
     autopilot : MAV_AUTOPILOT of the vehicle's HEARTBEAT (3 ArduPilot, 12 PX4), or None.
     source : dict, quantity ("position", "attitude", "motors", "home", "mission") -> the
         message that gave it.
+    position_coverage : dict, each usable position message -> the fraction of the
+        flight's span (first to last position of any of them) it covers, 0-1.
+    notes : tuple of sentences about the choice of sources (a track that is not the first
+        source present, or that covers only part of the flight).
     missing : tuple of sentences saying what the log lacks.
     warnings : tuple of sentences about damage the reader stepped over.
     records : int, records framed in the log (decoded or not; unknown ids included).
@@ -506,6 +725,8 @@ class Flight:
     first_fix: tuple[float, float, float] | None = None
     autopilot: int | None = None
     source: Mapping[str, str] = field(default_factory=dict)
+    position_coverage: Mapping[str, float] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
     missing: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
     records: int = 0
@@ -519,9 +740,11 @@ class Flight:
 
 
 class _Samples:
-    """Per message type: (source system/component, time_us, msg) in file order."""
+    """What a flight is made of: the tables of the FAST_TYPES read, and per other message
+    type (source system/component, time_us, msg) in file order."""
 
-    def __init__(self) -> None:
+    def __init__(self, tables: Mapping[str, Table]) -> None:
+        self.tables = tables
         self.by_type: dict[str, list[tuple[tuple[int, int], int, MAVLink_message]]] = defaultdict(list)
         self.mission_events: list[MAVLink_message] = []  # file order: a transfer is a sequence
 
@@ -533,7 +756,7 @@ class _Samples:
             self.mission_events.append(msg)
 
     def main_stream(self, name: str) -> list[tuple[int, MAVLink_message]]:
-        """Samples of ``name`` from the system/component that sent most of them.
+        """Samples of ``name`` (a message type) from the system/component that sent most.
 
         A log of both links (or of several vehicles) can hold the same message from more
         than one sender; mixing them would make the track jump between them.
@@ -543,6 +766,18 @@ class _Samples:
             return []
         main = Counter(src for src, _, _ in rows).most_common(1)[0][0]
         return [(t, m) for src, t, m in rows if src == main]
+
+    def main_table(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(T,) times_us and (T,) wire values of ``name`` (a table type) from the sender of
+        most of them (of those tied, the first heard, as :meth:`main_stream` takes it)."""
+        table = self.tables.get(name)
+        if table is None:
+            return np.zeros(0, dtype=np.int64), np.zeros(0)
+        senders, first, counts = np.unique(table.source, return_index=True, return_counts=True)
+        tied = np.flatnonzero(counts == counts.max())
+        main = senders[tied[np.argmin(first[tied])]]
+        rows = table.source == main
+        return table.time_us[rows], table.values[rows]
 
 
 def _time_series(times_us: np.ndarray, values: np.ndarray,
@@ -569,12 +804,15 @@ def _time_series(times_us: np.ndarray, values: np.ndarray,
     return (times_us[last_of_each] - start_us) / 1e6, values[last_of_each]
 
 
-def _series(rows: list[tuple[int, MAVLink_message]], pick) -> tuple[np.ndarray, np.ndarray]:
-    """(T,) int64 times and (T, D) float values, ``pick(msg)`` giving a row of D values."""
-    times = np.fromiter((t for t, _ in rows), dtype=np.int64, count=len(rows))
-    if not rows:
-        return times, np.zeros((0, 0))
-    return times, np.array([pick(m) for _, m in rows], dtype=float).reshape(len(rows), -1)
+def _columns(values: np.ndarray, *names: str) -> np.ndarray:
+    """(T, D) float array of the named wire fields (scalars) side by side."""
+    return np.column_stack([values[name].astype(float) for name in names])
+
+
+def _euler(quaternions: list) -> np.ndarray:
+    """(K, 3) roll, pitch, yaw (rad) of (w, x, y, z) rows of Python floats, one by one as
+    :func:`hexlink.geometry.quat_to_euler` takes them."""
+    return np.array([quat_to_euler(tuple(q)) for q in quaternions], dtype=float).reshape(-1, 3)
 
 
 _NO_SERIES = (None, np.zeros(0, dtype=np.int64), np.zeros((0, 0)))
@@ -591,18 +829,26 @@ def _home(samples: _Samples) -> tuple[tuple[float, float, float] | None, np.ndar
     return home, np.where(np.isfinite(local), local, 0.0)
 
 
+def _fixes(values: np.ndarray) -> np.ndarray:
+    """Rows of GLOBAL_POSITION_INT values with a fix (0, 0 is how autopilots say "no fix yet")."""
+    return (values["lat"] != 0) | (values["lon"] != 0)
+
+
 def _first_fix(samples: _Samples) -> tuple[float, float, float] | None:
-    for _, msg in samples.main_stream("GLOBAL_POSITION_INT"):
-        if msg.lat != 0 or msg.lon != 0:  # 0, 0 is how autopilots say "no fix yet"
-            return (msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)
-    return None
+    _, values = samples.main_table("GLOBAL_POSITION_INT")
+    fixed = np.flatnonzero(_fixes(values)) if len(values) else []
+    if not len(fixed):
+        return None
+    first = values[fixed[0]]
+    return (int(first["lat"]) / 1e7, int(first["lon"]) / 1e7, int(first["alt"]) / 1000.0)
 
 
-def _global_track(rows, origin: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+def _global_track(times: np.ndarray, values: np.ndarray,
+                  origin: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
     """GLOBAL_POSITION_INT rows with a fix, to NED about ``origin``; down from relative_alt."""
-    fixes = [(t, m) for t, m in rows if m.lat != 0 or m.lon != 0]
-    times, raw = _series(fixes, lambda m: (m.lat, m.lon, m.relative_alt))
-    if not fixes:
+    fixed = _fixes(values)
+    times, raw = times[fixed], _columns(values[fixed], "lat", "lon", "relative_alt")
+    if not len(times):
         return times, np.zeros((0, 3))
     lat, lon, up = raw[:, 0] / 1e7, raw[:, 1] / 1e7, raw[:, 2] / 1000.0
     # Vectorised pymap3d: geometry.geodetic_to_ned is the scalar form of the same call.
@@ -610,66 +856,104 @@ def _global_track(rows, origin: tuple[float, float, float]) -> tuple[np.ndarray,
     return times, np.column_stack([n, e, d])
 
 
-def _track(samples: _Samples, home, home_local: np.ndarray, first_fix):
-    """(source name, (T,) times_us, (T, 3) NED m) from the best position message."""
+# A later source is taken over LOCAL_POSITION_NED only if it covers this much more of the
+# flight: both come from the same estimator, at the same rate, and end together in every
+# log seen; what differs is when the local one starts (ArduPilot sends it only once its
+# EKF has an origin, long after the global one when the vehicle was armed early).
+_COVERAGE_MARGIN = 0.05
+
+
+def _track_candidates(samples: _Samples, home, home_local: np.ndarray, first_fix):
+    """Each usable position source: name -> ((T,) times_us, (T, 3) NED m), in
+    TRACK_SOURCES order; a source with no finite position is left out."""
+    out = {}
     for name in TRACK_SOURCES:
-        rows = samples.main_stream(name)
-        if not rows:
+        times, values = samples.main_table(name)
+        if not len(times):
             continue
         if name == "GLOBAL_POSITION_INT":
             origin = home or first_fix
             if origin is None:
                 continue
-            times, ned = _global_track(rows, origin)
+            times, ned = _global_track(times, values, origin)
         else:
-            times, ned = _series(rows, lambda m: (m.x, m.y, m.z))
-            ned = ned - home_local
+            ned = _columns(values, "x", "y", "z") - home_local
         if np.isfinite(ned).all(axis=1).any():
-            return name, times, ned
-    return _NO_SERIES
+            out[name] = (times, ned)
+    return out
 
 
-_EULER = {
-    "ATTITUDE": lambda m: (m.roll, m.pitch, m.yaw),
-    "ATTITUDE_QUATERNION": lambda m: quat_to_euler((m.q1, m.q2, m.q3, m.q4)),
-    "ODOMETRY": lambda m: quat_to_euler(tuple(m.q)),  # w, x, y, z
-}
+def _coverage(candidates) -> dict[str, float]:
+    """Per source, the fraction of the flight's span (first to last finite position of any
+    source) between its own first and last finite position."""
+    spans = {}
+    for name, (times, ned) in candidates.items():
+        finite = times[np.isfinite(ned).all(axis=1)]
+        spans[name] = (int(finite.min()), int(finite.max()))
+    start = min(a for a, _ in spans.values())
+    span = max(b for _, b in spans.values()) - start
+    return {name: (1.0 if span == 0 else (b - a) / span) for name, (a, b) in spans.items()}
+
+
+def _track(samples: _Samples, home, home_local: np.ndarray, first_fix):
+    """(source name, (T,) times_us, (T, 3) NED m, coverage by source).
+
+    ODOMETRY, when there is one, is hexlink's plant state: the truth, taken whole. Other
+    autopilots' logs have LOCAL_POSITION_NED and GLOBAL_POSITION_INT from one estimator;
+    the first of them in TRACK_SOURCES order is taken unless the other covers the flight
+    by more (:data:`_COVERAGE_MARGIN`): one source whole, never two joined, so the track
+    has no seam and needs no estimated offset between frames. GLOBAL_POSITION_INT is
+    converted about HOME_POSITION, the origin the mission's waypoints are placed about.
+    """
+    candidates = _track_candidates(samples, home, home_local, first_fix)
+    if not candidates:
+        return (*_NO_SERIES, {})
+    coverage = _coverage(candidates)
+    if "ODOMETRY" in candidates:
+        return ("ODOMETRY", *candidates["ODOMETRY"], coverage)
+    names = list(candidates)
+    best = names[0]
+    for name in names[1:]:
+        if coverage[name] > coverage[best] + _COVERAGE_MARGIN:
+            best = name
+    return (best, *candidates[best], coverage)
 
 
 def _attitude(samples: _Samples):
     """(source name, (K,) times_us, (K, 3) roll, pitch, yaw rad)."""
     for name in ATTITUDE_SOURCES:
-        rows = samples.main_stream(name)
-        if rows:
-            times, euler = _series(rows, _EULER[name])
-            if np.isfinite(euler).all(axis=1).any():
-                return name, times, euler
+        times, values = samples.main_table(name)
+        if not len(times):
+            continue
+        if name == "ATTITUDE":
+            euler = _columns(values, "roll", "pitch", "yaw")
+        elif name == "ATTITUDE_QUATERNION":
+            euler = _euler(_columns(values, "q1", "q2", "q3", "q4").tolist())
+        else:  # ODOMETRY's q: w, x, y, z
+            euler = _euler(values["q"].astype(float).tolist())
+        if np.isfinite(euler).all(axis=1).any():
+            return name, times, euler
     return _NO_SERIES
-
-
-def _servo_series(rows) -> tuple[np.ndarray, np.ndarray]:
-    """SERVO_OUTPUT_RAW port 0, the channels ever used, PWM 1000-2000 us as 0-1."""
-    rows = [(t, m) for t, m in rows if m.port == 0]
-    times, pwm = _series(rows, lambda m: [getattr(m, f"servo{i}_raw") for i in range(1, 9)])
-    used = np.flatnonzero(pwm.any(axis=0)) if len(rows) else []
-    return times, (pwm[:, used] - 1000.0) / 1000.0
-
-
-_MOTOR_PICK = {
-    "ACTUATOR_OUTPUT_STATUS": lambda m: m.actuator[:_HEXROTOR_MOTORS],
-    "HIL_ACTUATOR_CONTROLS": lambda m: m.controls[:_HEXROTOR_MOTORS],
-}
 
 
 def _motors(samples: _Samples):
     """(source name, (J,) times_us, (J, M) motor values)."""
     for name in MOTOR_SOURCES:
-        rows = samples.main_stream(name)
-        if not rows:
+        times, values = samples.main_table(name)
+        if not len(times):
             continue
-        times, values = _series(rows, _MOTOR_PICK[name]) if name in _MOTOR_PICK else _servo_series(rows)
-        if values.size:
-            return name, times, values
+        if name == "SERVO_OUTPUT_RAW":
+            # Port 0, the channels ever used, PWM 1000-2000 us as 0-1.
+            port0 = values["port"] == 0
+            times = times[port0]
+            pwm = _columns(values[port0], *(f"servo{i}_raw" for i in range(1, 9)))
+            used = np.flatnonzero(pwm.any(axis=0)) if len(times) else []
+            motors = (pwm[:, used] - 1000.0) / 1000.0
+        else:
+            field = "actuator" if name == "ACTUATOR_OUTPUT_STATUS" else "controls"
+            motors = values[field][:, :_HEXROTOR_MOTORS].astype(float)
+        if motors.size:
+            return name, times, motors
     return _NO_SERIES
 
 
@@ -717,10 +1001,22 @@ def _autopilot(samples: _Samples) -> int | None:
     return None
 
 
+def _track_notes(name: str, coverage: Mapping[str, float], origin: str) -> list[str]:
+    """A sentence when the track is not the first source present, or leaves part out."""
+    first = next(n for n in TRACK_SOURCES if n in coverage)
+    if name != first:
+        return [(f"the track is {name} about {origin}: {first} covers only "
+                 f"{coverage[first]:.0%} of the flight, {name} {coverage[name]:.0%}")]
+    if coverage[name] < 1.0 - _COVERAGE_MARGIN:
+        return [f"the track ({name}) covers only {coverage[name]:.0%} of the flight"]
+    return []
+
+
 def extract_flight(path: str | Path, *, dialect: str = "ardupilotmega") -> Flight:
     """Read a log and return its :class:`Flight`.
 
-    Track from ODOMETRY, else LOCAL_POSITION_NED, else GLOBAL_POSITION_INT; attitude from
+    Track from ODOMETRY, else LOCAL_POSITION_NED, else GLOBAL_POSITION_INT, unless the
+    global one covers more of the flight's time span (see :func:`_track`); attitude from
     ATTITUDE, else ATTITUDE_QUATERNION, else ODOMETRY; motors from ACTUATOR_OUTPUT_STATUS,
     else HIL_ACTUATOR_CONTROLS (``controls[0..5]``), else SERVO_OUTPUT_RAW (other
     autopilots). What is not there is listed in ``Flight.missing``, never an error.
@@ -731,8 +1027,9 @@ def extract_flight(path: str | Path, *, dialect: str = "ardupilotmega") -> Fligh
         The file is not a readable telemetry log (see :func:`read_tlog`).
     """
     reader = read_tlog(path, types=_FLIGHT_TYPES, dialect=dialect)
-    samples = _Samples()
-    for time_us, msg in reader:
+    tables, records = reader.tables(_TABLE_TYPES)
+    samples = _Samples(tables)
+    for time_us, msg in records:
         samples.add(time_us, msg)
     start_us = reader.first_time_us or 0
     home, home_local = _home(samples)
@@ -740,10 +1037,12 @@ def extract_flight(path: str | Path, *, dialect: str = "ardupilotmega") -> Fligh
     source: dict[str, str] = {}
     missing: list[str] = []
 
-    track_name, *track = _track(samples, home, home_local, first_fix)
-    time_s, position = _time_series(*track, start_us)
+    track_name, track_times, track_ned, coverage = _track(samples, home, home_local, first_fix)
+    time_s, position = _time_series(track_times, track_ned, start_us)
+    notes = []
     if track_name:
         source["position"] = track_name
+        notes += _track_notes(track_name, coverage, "HOME_POSITION" if home else "the first fix")
     else:
         missing.append("no position track: the log has no ODOMETRY, LOCAL_POSITION_NED or "
                        "GLOBAL_POSITION_INT with a fix")
@@ -784,6 +1083,8 @@ def extract_flight(path: str | Path, *, dialect: str = "ardupilotmega") -> Fligh
         first_fix=first_fix,
         autopilot=_autopilot(samples),
         source=source,
+        position_coverage={name: round(c, 4) for name, c in coverage.items()},
+        notes=tuple(notes),
         missing=tuple(missing),
         warnings=tuple(reader.warnings),
         records=reader.records + reader.filtered + sum(reader.unknown_ids.values()),

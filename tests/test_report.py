@@ -240,7 +240,14 @@ def test_shared_logs_report(name, tmp_path, capsys):
     assert main(["report", str(SHARED_TLOGS / name), "-o", str(png), "--json"]) == 0
     out, err = capsys.readouterr()
     result = json.loads(out)
-    assert result["samples"] > 10 and result["source"]["position"] == "LOCAL_POSITION_NED"
+    # LOCAL_POSITION_NED starts late in both (ArduPilot sends it once its EKF has an
+    # origin); the global one covers the whole flight, and the report says so.
+    assert result["samples"] > 10 and result["source"]["position"] == "GLOBAL_POSITION_INT"
+    coverage = result["position_coverage"]
+    assert coverage["GLOBAL_POSITION_INT"] > 0.99 and coverage["LOCAL_POSITION_NED"] < 0.8
+    assert any(note.startswith("the track is GLOBAL_POSITION_INT about HOME_POSITION")
+               for note in result["notes"])
+    assert "the track is GLOBAL_POSITION_INT" in err
     assert result["offset_m"] is None and "no mission" in err
     assert png.read_bytes()[:8] == PNG_SIGNATURE and png.stat().st_size > 50_000
     # A plotted track: the top view has a line through every track sample.
@@ -248,6 +255,64 @@ def test_shared_logs_report(name, tmp_path, capsys):
 
     image = matplotlib.image.imread(png)
     assert image.shape[0] > 1000 and image[..., :3].std() > 0.05
+
+
+def _write_late_local(path: Path, local_from_s: float | None) -> np.ndarray:
+    """The L mission flown, with GLOBAL_POSITION_INT at 10 Hz throughout and
+    LOCAL_POSITION_NED only from ``local_from_s`` on (None: throughout), as ArduPilot logs
+    it; the local frame's origin is 1 m south of home (HOME_POSITION says so). Returns the
+    flown positions at 10 Hz."""
+    items = _l_mission()
+    waypoints = np.array([w.position_ned_m for w in mission_to_waypoints(Mission(items, HOME))])
+    times, positions = _flown_path(waypoints)
+    vehicle = apm.MAVLink(None, srcSystem=1, srcComponent=1)
+    gcs = apm.MAVLink(None, srcSystem=255, srcComponent=190)
+    with TlogWriter(path) as log:
+        log.write(vehicle.heartbeat_encode(2, 3, 1, 0, 3), T0_US)  # ArduPilot copter
+        log.write(vehicle.home_position_encode(*HOME_E7, round(HOME[2] * 1000), 1.0, 0, 0,
+                                               [1, 0, 0, 0], 0, 0, 0), T0_US + 10)
+        log.write(gcs.mission_count_encode(1, 1, len(items) + 1), T0_US + 20)
+        log.write(gcs.mission_item_int_encode(1, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0, *HOME_E7, 0.0),
+                  T0_US + 21)  # ArduPilot's item 0: its home
+        for seq, item in enumerate(items, start=1):
+            msg = gcs.mission_item_int_encode(1, 1, seq, item.frame, item.command, 0, 1, 0.0,
+                                              item.param2, 0.0, math.nan, round(item.x * 1e7),
+                                              round(item.y * 1e7), item.z)
+            log.write(msg, T0_US + 30 + seq)
+        for k in range(0, len(times), 5):
+            t, p = times[k], positions[k]
+            t_us = T0_US + 1000 + round(t * 1e6)
+            lat, lon, alt = ned_to_geodetic(*p, HOME)
+            log.write(vehicle.global_position_int_encode(round(t * 1e3), round(lat * 1e7),
+                                                         round(lon * 1e7), round(alt * 1e3),
+                                                         round(-p[2] * 1e3), 0, 0, 0, 0), t_us)
+            if local_from_s is None or t >= local_from_s:
+                local = p + np.array([1.0, 0.0, 0.0])  # about the EKF origin, 1 m south of home
+                log.write(vehicle.local_position_ned_encode(round(t * 1e3), *local, 0, 0, 0), t_us + 1)
+    return positions[::5]
+
+
+@pytest.mark.parametrize("local_from_s", [None, 12.0])
+def test_the_track_is_the_position_source_that_covers_the_flight(tmp_path, local_from_s):
+    path = tmp_path / "late_local.tlog"
+    flown = _write_late_local(path, local_from_s)
+    result = make_report(path)
+    coverage = result["position_coverage"]
+    assert coverage["GLOBAL_POSITION_INT"] == 1.0
+    if local_from_s is None:  # both cover it: the local one, as the vehicle reports it
+        assert result["source"]["position"] == "LOCAL_POSITION_NED"
+        assert coverage["LOCAL_POSITION_NED"] > 0.99
+        assert not any("the track is" in note for note in result["notes"])
+    else:
+        assert result["source"]["position"] == "GLOBAL_POSITION_INT"
+        assert coverage["LOCAL_POSITION_NED"] < 0.75
+        assert (f"the track is GLOBAL_POSITION_INT about HOME_POSITION: LOCAL_POSITION_NED covers "
+                f"only {coverage['LOCAL_POSITION_NED']:.0%} of the flight, GLOBAL_POSITION_INT 100%"
+                in result["notes"])
+    # Either way the whole flight, about home, from rest to the last waypoint.
+    assert result["samples"] == len(flown)
+    assert result["last_waypoint_reached"] is True and result["waypoints"] == 3
+    assert result["offset_m"]["max"] == pytest.approx(BUMP_M, abs=0.02)
 
 
 def _bad_input(tmp_path: Path, case: str) -> Path:

@@ -305,7 +305,10 @@ def test_shared_log_a_unknown_id_is_skipped_not_fatal():
 @pytest.mark.parametrize("path", [LOG_A, LOG_B])
 def test_shared_logs_give_a_flight(path):
     flight = extract_flight(path)
-    assert flight.source["position"] == "LOCAL_POSITION_NED"
+    # LOCAL_POSITION_NED starts late in both: the global one covers the flight.
+    assert flight.source["position"] == "GLOBAL_POSITION_INT"
+    assert flight.position_coverage["GLOBAL_POSITION_INT"] > 0.99
+    assert flight.position_coverage["LOCAL_POSITION_NED"] < 0.8
     assert flight.source["attitude"] == "ATTITUDE"
     assert flight.home is not None and flight.autopilot == 3
     assert len(flight.time_s) > 10 and np.all(np.diff(flight.time_s) > 0)
