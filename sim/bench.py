@@ -29,7 +29,8 @@ from hexlink.mission.items import MAV_CMD_WAYPOINT_USER_1
 from sim import omni_hex, planar_hex
 from sim.closed_loop import fly_planar
 
-__all__ = ["BENCHMARKS", "add_arguments", "mission_upload_benchmarks", "omni_benchmarks", "planar_benchmarks", "run"]
+__all__ = ["BENCHMARKS", "add_arguments", "mission_upload_benchmarks", "omni_benchmarks", "planar_benchmarks", "run",
+           "tlog_read_benchmarks"]
 
 # Seed 000 test 4: corners, climbs, descents and heading changes, so every branch runs.
 _TEST4 = [(0, 0, 0, 0), (80, 20, 30, 0.78), (110, 50, 33, -0.52), (40, 90, 15, -0.78),
@@ -200,8 +201,54 @@ def mission_upload_benchmarks(quick: bool = False) -> dict:
             round(elapsed, 3)}
 
 
+def tlog_read_benchmarks(quick: bool = False) -> dict:
+    """Reading a 10-minute log of the lockstep SITL pair at 250 Hz (both links: ODOMETRY,
+    HIL_STATE_QUATERNION, HIL_ACTUATOR_CONTROLS and the ground station's telemetry), made
+    on the fly in a temporary folder: a 20 s flight of seed 000 test 4's route, its records
+    repeated with shifted timestamps to 10 minutes (quick: 5 s repeated to 1 minute). Wall
+    seconds per 10 minutes of log: ``extract_flight`` (what ``hexlink report`` reads) and
+    an iteration over every record."""
+    import tempfile
+    from pathlib import Path
+
+    from hexlink.mission.items import (
+        MAV_CMD_NAV_WAYPOINT,
+        MAV_FRAME_LOCAL_NED,
+        Mission,
+        MissionItem,
+    )
+    from hexlink.tlog import TlogWriter, extract_flight, read_tlog
+    from sim.closed_loop import RunConfig
+    from sim.sitl import SitlOptions, fly_sitl
+
+    flown_s, log_s = (5.0, 60.0) if quick else (20.0, 600.0)
+    items = tuple(MissionItem(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_LOCAL_NED, n, e, -h, param4=math.degrees(yaw))
+                  for n, e, h, yaw in _TEST4)
+    with tempfile.TemporaryDirectory() as folder:
+        flight, log = Path(folder) / "flight.tlog", Path(folder) / "long.tlog"
+        fly_sitl(Mission(items, (47.397742, 8.545594, 488.0)), PlanarHexParams(), "planar-hex", "path",
+                 SitlOptions(lockstep=True, gcs_port=0, log_path=str(flight)),
+                 config=RunConfig(max_time_s=flown_s))
+        records = [(t, bytes(msg.get_msgbuf())) for t, msg in read_tlog(flight)]
+        span_us = records[-1][0] - records[0][0] + 4000
+        copies = math.ceil(log_s * 1e6 / span_us)
+        with TlogWriter(log) as out:
+            for k in range(copies):
+                for t, packet in records:
+                    out.write(packet, t + k * span_us)
+        scale = 600.0 / (copies * span_us / 1e6)
+        t0 = time.perf_counter()
+        extract_flight(log)
+        t1 = time.perf_counter()
+        count = sum(1 for _ in read_tlog(log))
+        t2 = time.perf_counter()
+    return {"tlog_read_s_per_10min_250hz": {"extract_flight": round((t1 - t0) * scale, 3),
+                                            "every_record": round((t2 - t1) * scale, 3),
+                                            "records_per_10min": round(count * scale)}}
+
+
 BENCHMARKS: list[Callable[[bool], dict]] = [planar_benchmarks, omni_benchmarks, sitl_benchmarks,
-                                             mission_upload_benchmarks]
+                                             mission_upload_benchmarks, tlog_read_benchmarks]
 
 
 def _merge(into: dict, new: dict) -> None:
