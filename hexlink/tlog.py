@@ -219,7 +219,9 @@ def _dialect(name: str) -> ModuleType:
 class TlogReader:
     """Iterator over the records of a ``.tlog``, robust to damage; see :func:`read_tlog`.
 
-    After (or during) iteration the counters say what was skipped:
+    The whole log is framed when the first record is asked for (``skipped_bytes`` and
+    ``truncated_at`` are then final); the other counters move as records are taken, by
+    iteration or all at once by :meth:`tables`. After iteration they say what was skipped:
 
     Attributes
     ----------
@@ -444,6 +446,7 @@ class TlogReader:
     def _index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self._entries is None:
             self._frame()
+        assert self._entries is not None
         return self._entries
 
     # -- iteration ----------------------------------------------------------------------
@@ -457,20 +460,29 @@ class TlogReader:
         return next(iter(self))
 
     def _records(self) -> Iterator[LogRecord]:
-        """The records, in file order, from the index; the counters move as they are taken."""
+        """The records, in file order, from the index; the counters move as they are taken.
+        (What :meth:`_decode` does is written out here: this runs once per record.)"""
         positions, ends, ids = self._index()
+        first = self._taken
         data = self._data
         known_ids = self._map
         wanted = self._wanted
-        decode = self._decode
-        timestamp = _HEADER.unpack_from
+        fast = self._fast
+        pymavlink_decode = self._pymavlink_decode
         record = tuple.__new__
-        for k, pos, end, msg_id in zip(range(self._taken, len(positions)), positions[self._taken:].tolist(),
-                                       ends[self._taken:].tolist(), ids[self._taken:].tolist()):
+        times = _timestamps(data, positions[first:]).tolist()
+        for k, pos, end, msg_id, time_us in zip(range(first, len(positions)), positions[first:].tolist(),
+                                                ends[first:].tolist(), ids[first:].tolist(), times):
             self._taken = k + 1
             known = msg_id in known_ids
             if known and (wanted is None or msg_id in wanted):
-                msg = decode(msg_id, data[pos + _HEADER_LEN:end])
+                raw = data[pos + _HEADER_LEN:end]
+                decoder = fast.get(msg_id)
+                if decoder is None:
+                    msg = pymavlink_decode(raw)
+                else:
+                    values = decoder[0](raw)
+                    msg = None if values is None else decoder[1](raw, values)
                 if msg is None:
                     self.bad_crc += 1
                     continue
@@ -481,7 +493,6 @@ class TlogReader:
             else:
                 self.unknown_ids[msg_id] += 1
                 msg = None
-            time_us = timestamp(data, pos)[0]
             if self.first_time_us is None:
                 self.first_time_us = time_us
             self.last_time_us = time_us
@@ -540,7 +551,8 @@ class TlogReader:
             rows = table_rows[(ids[table_rows] == msg_id) & good[table_rows]]
             if len(rows):
                 layout = self._fast[msg_id][2]
-                tables[layout.name] = Table(_timestamps(data, positions[rows]),
+                # int64, as flights compute with them (a stamp past 2**63 is damage anyway)
+                tables[layout.name] = Table(_timestamps(data, positions[rows]).astype(np.int64),
                                             _sources(data, positions[rows]),
                                             layout.unpack_many(data, positions[rows] + _HEADER_LEN,
                                                                ends[rows]))
@@ -620,12 +632,12 @@ def read_tlog(path: str | Path, *, types: Iterable[str] | None = None,
 
 
 def _timestamps(data: bytes, positions: np.ndarray) -> np.ndarray:
-    """(N,) int64 record timestamps (big-endian u64 at each position), microseconds."""
+    """(N,) uint64 record timestamps (big-endian u64 at each position), microseconds."""
     if not len(positions):
-        return np.zeros(0, dtype=np.int64)
+        return np.zeros(0, dtype=np.uint64)
     arr = np.frombuffer(data, dtype=np.uint8)
     rows = arr[positions[:, None] + np.arange(_HEADER_LEN)]
-    return rows.view(">u8").ravel().astype(np.int64)
+    return rows.view(">u8").ravel().astype(np.uint64)
 
 
 def _sources(data: bytes, positions: np.ndarray) -> np.ndarray:
@@ -836,7 +848,7 @@ def _fixes(values: np.ndarray) -> np.ndarray:
 
 def _first_fix(samples: _Samples) -> tuple[float, float, float] | None:
     _, values = samples.main_table("GLOBAL_POSITION_INT")
-    fixed = np.flatnonzero(_fixes(values)) if len(values) else []
+    fixed = np.flatnonzero(_fixes(values)) if len(values) else np.zeros(0, dtype=np.int64)
     if not len(fixed):
         return None
     first = values[fixed[0]]
@@ -947,7 +959,7 @@ def _motors(samples: _Samples):
             port0 = values["port"] == 0
             times = times[port0]
             pwm = _columns(values[port0], *(f"servo{i}_raw" for i in range(1, 9)))
-            used = np.flatnonzero(pwm.any(axis=0)) if len(times) else []
+            used = np.flatnonzero(pwm.any(axis=0)) if len(times) else np.zeros(0, dtype=np.int64)
             motors = (pwm[:, used] - 1000.0) / 1000.0
         else:
             field = "actuator" if name == "ACTUATOR_OUTPUT_STATUS" else "controls"

@@ -285,6 +285,8 @@ class WireMessage:
     """
 
     __slots__ = ("__dict__", "_raw", "_values")
+    _raw: bytes
+    _values: tuple
 
     layout: ClassVar[MessageLayout]
     id: ClassVar[int]
