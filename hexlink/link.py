@@ -18,7 +18,9 @@ object per field: it is the costly half at 250 Hz).
 Signing (MAVLINK.md "Signing"): with ``signing_key`` every packet sent is signed; received
 packets are still delivered when unsigned or wrongly signed, with ``msg._signed`` False, so
 that the vehicle (which knows which messages change anything) decides what to refuse.
-Pass ``accept_unsigned`` to refuse at the link instead.
+Pass ``accept_unsigned`` to refuse at the link instead. Timestamps follow
+:mod:`hexlink.signing`'s rules (our stamps from the wall clock, a received timestamp more
+than a minute ahead of it refused and reported through :meth:`UdpEndpoint.pop_signing_events`).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from fastcrc import crc16
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from hexlink.errors import HexlinkError
-from hexlink.signing import SignatureFirst
+from hexlink.signing import SignatureFirst, SigningState, SuspectTimestamp, setup_signing
 
 if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)
     from typing_extensions import Self
@@ -77,10 +79,6 @@ class _LinkMAVLink(SignatureFirst, mavlink.MAVLink):
     """The dialect's parser with the signature checked before the stream timestamp moves
     (pymavlink 2.4.50 moves it first: one forged packet with a far-future timestamp would
     lock the genuine sender out; see :class:`hexlink.signing.SignatureFirst`)."""
-
-
-# MAVLink 2 signing timestamps count 10 us units from 2015-01-01 00:00 UTC.
-_SIGNING_EPOCH_S = 1420070400
 
 
 class Packet(NamedTuple):
@@ -242,17 +240,20 @@ class UdpEndpoint:
         self._poller.register(self._sock.fileno(), select.POLLIN)
 
     def _setup_signing(self, key: bytes, accept_unsigned: Callable[[int], bool] | None) -> None:
-        if len(key) != 32:
-            raise ValueError("a MAVLink 2 signing key has 32 bytes")
+        # hexlink.signing's rules: the signature before the stream timestamp, a timestamp
+        # more than a minute ahead of our wall clock refused and reported, and what we send
+        # stamped from the wall clock and newer than anything we accepted.
+        setup_signing(self.mav, key, unix_time_s=time.time(), clock=time.time)
+        if accept_unsigned is not None:
+            self.mav.signing.allow_unsigned_callback = lambda mav, msgid: bool(accept_unsigned(msgid))
+
+    def pop_signing_events(self) -> list[SuspectTimestamp]:
+        """What signing refused that someone should hear of, since the last call: one
+        :class:`~hexlink.signing.SuspectTimestamp` for the first correctly signed packet of
+        a stream dated more than a minute ahead of our clock (a ground station with a wrong
+        clock). The runner says each one (STATUSTEXT and its log); empty without signing."""
         signing = self.mav.signing
-        signing.secret_key = bytes(key)
-        signing.sign_outgoing = True
-        signing.link_id = 0
-        signing.timestamp = int((time.time() - _SIGNING_EPOCH_S) * 100_000)
-        if accept_unsigned is None:
-            signing.allow_unsigned_callback = lambda mav, msgid: True
-        else:
-            signing.allow_unsigned_callback = lambda mav, msgid: bool(accept_unsigned(msgid))
+        return signing.pop_events() if isinstance(signing, SigningState) else []
 
     # --- life cycle ---------------------------------------------------------------------
 

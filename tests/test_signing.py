@@ -203,3 +203,95 @@ def test_signature_first_mixes_into_another_dialect():
     rx = receiver(cls=LinkMAVLink)
     assert not is_trusted(rx.parse_char(_forged_future_packet()))
     assert is_trusted(rx.parse_char(arm().pack(new_mavlink(255, 190, KEY, unix_time_s=NOW))))
+
+
+# -- timestamps: hexlink.signing.SigningState's rules --------------------------------------
+
+
+class FakeClock:
+    def __init__(self, unix_s: float = NOW) -> None:
+        self.unix_s = unix_s
+
+    def __call__(self) -> float:
+        return self.unix_s
+
+
+def stamp_of(data: bytes) -> int:
+    return int.from_bytes(data[-12:-6], "little")
+
+
+def clocked(clock, ids=(255, 190), link_id=0):
+    return new_mavlink(*ids, KEY, unix_time_s=clock(), clock=clock, link_id=link_id)
+
+
+def test_what_we_send_is_stamped_from_our_clock_however_little_we_send():
+    clock = FakeClock()
+    tx = clocked(clock)
+    first = stamp_of(arm().pack(tx))
+    assert first == signing_timestamp(NOW)
+    assert stamp_of(arm().pack(tx)) == first + 1  # faster than the clock: one tick each
+    clock.unix_s += 3600.0
+    assert stamp_of(arm().pack(tx)) == signing_timestamp(NOW + 3600.0)
+
+
+def test_a_new_stream_may_start_up_to_a_minute_behind_us():
+    clock = FakeClock()
+    rx = clocked(clock, ids=(1, 1))
+    assert is_trusted(rx.parse_char(arm().pack(clocked(FakeClock(NOW - 59.0), link_id=1))))
+    assert not is_trusted(rx.parse_char(arm().pack(clocked(FakeClock(NOW - 61.0), link_id=2))))
+    assert (2, 255, 190) not in rx.signing.stream_timestamps  # refused: not remembered
+
+
+def test_after_accepting_a_timestamp_we_stamp_newer_than_it():
+    # The sender follows the newest timestamp it accepted, so what it stamps may be exactly
+    # the last timestamp it saw from us; a reply stamped the same would be dropped.
+    clock = FakeClock()
+    rx = clocked(clock, ids=(1, 1))
+    sender = clocked(FakeClock(NOW + 30.0))
+    data = arm().pack(sender)
+    assert is_trusted(rx.parse_char(data))
+    assert stamp_of(arm().pack(rx)) == stamp_of(data) + 1
+
+
+def test_a_timestamp_more_than_a_minute_ahead_is_refused_forgotten_and_reported_once():
+    clock = FakeClock()
+    rx = clocked(clock, ids=(1, 1))
+    ours = rx.signing.timestamp
+    ahead = clocked(FakeClock(NOW + 115 * 86400.0))
+    for _ in range(3):
+        assert not is_trusted(rx.parse_char(arm().pack(ahead)))
+    assert rx.signing.timestamp == ours and rx.signing.stream_timestamps == {}
+    assert rx.signing.suspect_count == 3
+    events = rx.signing.pop_events()
+    assert [(e.link_id, e.system_id, e.component_id) for e in events] == [(0, 255, 190)]
+    assert round(events[0].ahead_s / 86400.0) == 115
+    assert rx.signing.pop_events() == []
+    # Within a minute ahead is believed, and followed.
+    near = clocked(FakeClock(NOW + 50.0), link_id=3)
+    assert is_trusted(rx.parse_char(arm().pack(near)))
+    assert rx.signing.timestamp > signing_timestamp(NOW + 50.0)
+    # The same station with its clock put right is obeyed (its stream was not remembered).
+    assert is_trusted(rx.parse_char(arm().pack(clocked(FakeClock(NOW)))))
+
+
+def test_the_limit_ahead_is_measured_against_our_clock_not_our_timestamp():
+    # Stations 50 s ahead, one after the other, cannot walk our timestamp into the future.
+    clock = FakeClock()
+    rx = clocked(clock, ids=(1, 1))
+    for link_id in range(1, 4):
+        station = clocked(FakeClock(rx.signing.timestamp / 1e5 + SIGNING_EPOCH_UNIX_S + 50.0),
+                          link_id=link_id)
+        trusted = is_trusted(rx.parse_char(arm().pack(station)))
+        assert trusted == (link_id == 1)
+    assert rx.signing.timestamp <= signing_timestamp(NOW + 60.0)
+
+
+def test_suspect_event_sentences():
+    from hexlink.signing import SuspectTimestamp
+
+    event = SuspectTimestamp(7, 255, 190, 115 * 86400.0 + 5.0)
+    assert event.sentence().startswith("refused a signed message from 255/190 (link 7) dated "
+                                       "115 days ahead of our clock")
+    assert event.statustext() == "Signed msg from 255/190 115 days ahead: refused"
+    assert len(SuspectTimestamp(255, 255, 255, 1e12).statustext().encode()) <= 50
+    assert "3 hours" in SuspectTimestamp(0, 1, 2, 3 * 3600.0).sentence()
