@@ -127,6 +127,10 @@ def derivative_from_wrench(t_s: float, x: list[float], wrench: Wrench, config: P
     m, g, drag_x, drag_y, drag_z, mom_z, mom_y, mom_x, ix, iy, iz, ir = config._k
     _, vn, _, ve, _, vd, yaw, yaw_rate, pitch, pitch_rate, roll, roll_rate = x
     u1, u2, u3, u4, gr = wrench
+    if math.isinf(yaw) or math.isinf(pitch) or math.isinf(roll):
+        # Diverged (an airframe or gains the integrator cannot follow): math.cos would
+        # raise; NaN reaches the flight judge instead, which ends the run as diverged.
+        return [math.nan] * 12
 
     cy, sy = math.cos(yaw), math.sin(yaw)
     cp, sp = math.cos(pitch), math.sin(pitch)
@@ -209,6 +213,8 @@ def step_held(
     y = _as_list(x)
     for k in range(steps):
         y = rk4_step(derivative_from_wrench, t_s + k * dt_s, y, wrench, config, dt_s)
+        if math.isinf(y[6]) or math.isinf(y[8]) or math.isinf(y[10]):
+            return [math.nan] * 12  # diverged: NaN for the judge, not inf for math.cos
         y = apply_ground(y, thrusts, config)
     return y
 
