@@ -19,7 +19,12 @@ heading": hexlink writes ``nan`` so that a saved mission loads back meaning the 
 Infinite parameters are refused both ways: neither format can carry them faithfully.
 
 Every failure a user can cause is a :class:`~hexlink.mission.items.MissionError` whose
-message is one sentence that starts with the file's name.
+message is one sentence that starts with the file's name. Files are bounded before they
+are parsed (:data:`MAX_FILE_BYTES`, JSON nested at most :data:`MAX_JSON_DEPTH` deep, at
+most :data:`MAX_ITEMS` items), and beyond what the vehicle validates a file's numbers must
+be sensible (:func:`sensible_problem`: hold times, acceptance radii, angles, speeds, how
+far from home and how high), so that a typing slip is one sentence rather than a flight
+that holds for 10^15 s or a radius whose square overflows.
 """
 
 from __future__ import annotations
@@ -27,11 +32,19 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any, Literal
 
 from hexlink.mission.items import (
+    GLOBAL_FRAMES,
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_NAV_LAND,
+    MAV_CMD_NAV_LOITER_TIME,
+    MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    MAV_CMD_NAV_TAKEOFF,
     MAV_CMD_NAV_WAYPOINT,
+    MAV_CMD_WAYPOINT_USER_1,
     MAV_FRAME_GLOBAL,
     MAV_FRAME_GLOBAL_INT,
     Mission,
@@ -41,6 +54,9 @@ from hexlink.mission.items import (
 from hexlink.mission.validate import validate_items
 
 __all__ = [
+    "MAX_FILE_BYTES",
+    "MAX_ITEMS",
+    "MAX_JSON_DEPTH",
     "PLAN_SUFFIXES",
     "WPL_HEADER",
     "WPL_SUFFIXES",
@@ -48,6 +64,7 @@ __all__ = [
     "load_mission",
     "parse_mission",
     "save_mission",
+    "sensible_problem",
 ]
 
 PLAN_SUFFIXES = frozenset({".plan"})
@@ -66,6 +83,27 @@ _WPL_COLUMNS = ("seq", "current", "frame", "command", "param1", "param2", "param
                 "x", "y", "z", "autocontinue")
 _WPL_INTEGER_COLUMNS = frozenset({"seq", "current", "frame", "command", "autocontinue"})
 _HOME_FRAMES = frozenset({MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_INT})  # altitude AMSL
+
+MAX_FILE_BYTES = 8 << 20  # a 1000-item .plan is about 300 kB
+MAX_JSON_DEPTH = 64  # a QGC plan nests 6 deep; Python's parser recurses (RecursionError)
+MAX_ITEMS = 1000  # what the vehicle holds (hexlink.mission.transfer.MissionTransfer)
+
+# Sensible ranges (ends included) of what a file's items mean; see sensible_problem.
+_HOLD_S = (0.0, 3600.0)
+_RADIUS_M = (0.0, 1000.0)
+_ANGLE_DEG = (-360.0, 360.0)
+_SPEED_MPS = (0.0, 100.0)  # exclusive at 0: -1 (no change) and -2 (default) are the others
+_HOME_ALT_M = (-1000.0, 10_000.0)  # metres AMSL: the Dead Sea to well above Everest
+_HEIGHT_M = (-1000.0, 10_000.0)  # above (or below) home
+_DISTANCE_M = 100_000.0  # from home, north and east, in the local frames
+_NAMES = {MAV_CMD_NAV_WAYPOINT: "NAV_WAYPOINT", MAV_CMD_NAV_LOITER_TIME: "NAV_LOITER_TIME",
+          MAV_CMD_NAV_LAND: "NAV_LAND", MAV_CMD_NAV_TAKEOFF: "NAV_TAKEOFF",
+          MAV_CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED", MAV_CMD_WAYPOINT_USER_1: "WAYPOINT_USER_1"}
+_HOLDS = frozenset({MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_TIME, MAV_CMD_WAYPOINT_USER_1})
+_YAWS = frozenset({MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF,
+                   MAV_CMD_WAYPOINT_USER_1})
+_NO_POSITION = frozenset({MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_RETURN_TO_LAUNCH})
+_AMSL = frozenset({0, 5})
 
 
 # ---------------------------------------------------------------------------------------
@@ -173,13 +211,17 @@ def format_mission(mission: Mission, fmt: MissionFormat, *, name: str = "<missio
 
 def _read_text(path: Path, name: str) -> str:
     try:
-        raw = path.read_bytes()
+        with path.open("rb") as file:
+            raw = file.read(MAX_FILE_BYTES + 1)  # never the whole of /dev/zero
     except FileNotFoundError:
         raise MissionError(f"{name} does not exist") from None
     except IsADirectoryError:
         raise MissionError(f"{name} is a directory, not a mission file") from None
     except OSError as exc:
         raise MissionError(f"{name} could not be read ({exc.strerror or exc})") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise MissionError(f"{name} is larger than {MAX_FILE_BYTES >> 20} MiB, which no mission "
+                           f"of at most {MAX_ITEMS} items needs")
     try:
         # utf-8-sig: editors on Windows put a byte-order mark before the header.
         return raw.decode("utf-8-sig")
@@ -204,30 +246,102 @@ def _home_problem(home: tuple[float, float, float]) -> str | None:
         return f"has home longitude {lon}, outside -180..180 degrees"
     if not math.isfinite(alt):
         return f"has home altitude {alt}, which is not a finite number of metres"
+    if not _HOME_ALT_M[0] <= alt <= _HOME_ALT_M[1]:
+        return (f"has home altitude {alt:g} m, outside {_HOME_ALT_M[0]:g}..{_HOME_ALT_M[1]:g} m "
+                "above mean sea level")
     return None
 
 
-def _item_problem(items: tuple[MissionItem, ...]) -> tuple[int, str] | None:
+def _item_problem(items: tuple[MissionItem, ...],
+                  home: tuple[float, float, float]) -> tuple[int, str] | None:
     """The first item a reader would refuse, as (index, sentence), or None.
 
     :func:`validate_items` judges commands, frames and coordinates; here we add what the
-    file formats cannot carry: an infinite param1..param4 (NaN is fine, it means default).
+    file formats cannot carry: an infinite param1..param4 (NaN is fine, it means default),
+    more than :data:`MAX_ITEMS` items, and numbers outside :func:`sensible_problem`'s ranges.
     """
+    if len(items) > MAX_ITEMS:
+        return MAX_ITEMS, f"holds {len(items)} mission items; hexlink holds at most {MAX_ITEMS}"
     for seq, item in enumerate(items):
         for index, value in enumerate((item.param1, item.param2, item.param3, item.param4), 1):
             if math.isinf(value):
                 return seq, (f"mission item {seq} has param{index} {value}; parameters must be "
                              "finite or NaN (default)")
     problem = validate_items(items)
-    return None if problem is None else (problem.seq, problem.message)
+    if problem is not None:
+        return problem.seq, problem.message
+    for seq, item in enumerate(items):
+        sentence = sensible_problem(item, seq, home)
+        if sentence is not None:
+            return seq, sentence
+    return None
+
+
+def _outside(value: float, bounds: tuple[float, float]) -> bool:
+    """Outside ``bounds`` (NaN, "the default", never is)."""
+    return not math.isnan(value) and not bounds[0] <= value <= bounds[1]
+
+
+def sensible_problem(item: MissionItem, seq: int, home: tuple[float, float, float]) -> str | None:
+    """Why a valid item's numbers make no sense for a hexrotor, in one sentence, or None.
+
+    The ranges: hold time (param1 of NAV_WAYPOINT, NAV_LOITER_TIME, WAYPOINT_USER_1)
+    0..3600 s; acceptance radius (NAV_WAYPOINT param2) 0..1000 m; roll, pitch and yaw in
+    degrees within +-360; DO_CHANGE_SPEED's speed above 0 and at most 100 m/s, or -1 (no
+    change) or -2 (default); a local position at most 100 km north or east of home; any
+    position -1000..10000 m above home. NaN stays "the default" everywhere.
+    """
+    cmd = item.command
+    what = f"mission item {seq} ({_NAMES.get(cmd, f'command {cmd}')})"
+    if cmd in _HOLDS and _outside(item.param1, _HOLD_S):
+        return f"{what} has hold time param1 = {item.param1:g} s, outside 0..{_HOLD_S[1]:g} s"
+    if cmd == MAV_CMD_NAV_WAYPOINT and _outside(item.param2, _RADIUS_M):
+        return (f"{what} has acceptance radius param2 = {item.param2:g} m, outside "
+                f"0..{_RADIUS_M[1]:g} m")
+    if cmd == MAV_CMD_WAYPOINT_USER_1:
+        for index, axis in ((2, "roll"), (3, "pitch")):
+            value = (item.param2, item.param3)[index - 2]
+            if _outside(value, _ANGLE_DEG):
+                return f"{what} has {axis} param{index} = {value:g} deg, outside -360..360 deg"
+    if cmd in _YAWS and _outside(item.param4, _ANGLE_DEG):
+        return f"{what} has yaw param4 = {item.param4:g} deg, outside -360..360 deg"
+    if cmd == MAV_CMD_DO_CHANGE_SPEED:
+        speed = item.param2
+        if speed not in (-1.0, -2.0) and not math.isnan(speed) and not (
+                _SPEED_MPS[0] < speed <= _SPEED_MPS[1]):
+            return (f"{what} has speed param2 = {speed:g} m/s; hexlink flies above 0 and at most "
+                    f"{_SPEED_MPS[1]:g} m/s (-1: no change, -2: the default)")
+    if cmd in _NO_POSITION:
+        return None
+    return _position_problem(item, what, home)
+
+
+def _position_problem(item: MissionItem, what: str, home: tuple[float, float, float]) -> str | None:
+    frame = item.frame
+    if frame in GLOBAL_FRAMES:
+        # Latitude and longitude are bounded already; how far they are from home is the
+        # mission's business (a mission downloaded from a vehicle homed elsewhere).
+        north = east = 0.0
+        up = item.z - home[2] if frame in _AMSL else item.z
+    else:  # local NED (1) or ENU (4), metres from home; validate_items refused the rest
+        north, east, up = (item.x, item.y, -item.z) if frame == 1 else (item.y, item.x, item.z)
+    if max(abs(north), abs(east)) > _DISTANCE_M:
+        return (f"{what} is {max(abs(north), abs(east)) / 1000.0:.4g} km from home; hexlink flies "
+                f"within {_DISTANCE_M / 1000.0:g} km of it")
+    if _outside(up, _HEIGHT_M):
+        return (f"{what} is {up:g} m above home; hexlink flies {_HEIGHT_M[0]:g}..{_HEIGHT_M[1]:g} m "
+                "above it")
+    return None
 
 
 def _check_mission(mission: Mission, name: str) -> None:
     """Refuse what a file could not carry or a reader would refuse."""
-    problem = _home_problem(tuple(float(v) for v in mission.home))
+    lat, lon, alt = (float(v) for v in mission.home)
+    home = (lat, lon, alt)
+    problem = _home_problem(home)
     if problem is not None:
         raise MissionError(f"{name} {problem}")
-    item_problem = _item_problem(mission.items)
+    item_problem = _item_problem(mission.items, home)
     if item_problem is not None:
         raise MissionError(f"{name}: {item_problem[1]}")
 
@@ -246,7 +360,7 @@ def _parse_plan(text: str, name: str) -> Mission:
     if not isinstance(doc, dict):
         raise MissionError(f"{name} holds a JSON {type(doc).__name__}, not a QGC plan object")
     if doc.get("fileType") != "Plan":
-        raise MissionError(f"{name} has fileType {doc.get('fileType')!r}, not 'Plan', "
+        raise MissionError(f"{name} has fileType {_named(doc.get('fileType'))}, not 'Plan', "
                            "so it is no QGC plan")
     mission = doc.get("mission")
     if not isinstance(mission, dict):
@@ -255,14 +369,40 @@ def _parse_plan(text: str, name: str) -> Mission:
     raw_items = mission.get("items")
     if not isinstance(raw_items, list):
         raise MissionError(f"{name} has no 'items' list in its mission")
+    if len(raw_items) > MAX_ITEMS:
+        raise MissionError(f"{name} holds {len(raw_items)} mission items; hexlink holds at most "
+                           f"{MAX_ITEMS}")
     items = tuple(_plan_item(raw, seq, name) for seq, raw in enumerate(raw_items))
-    problem = _item_problem(items)
+    problem = _item_problem(items, home)
     if problem is not None:
         raise MissionError(f"{name}: {problem[1]}")
     return Mission(items=items, home=home)
 
 
+_JSON_TOKENS = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')  # strings and brackets
+
+
+def _json_too_deep(text: str) -> bool:
+    """True when ``text`` nests arrays and objects more than :data:`MAX_JSON_DEPTH` deep
+    (brackets inside strings do not count); one pass, no recursion."""
+    if text.count("[") + text.count("{") <= MAX_JSON_DEPTH:
+        return False  # cannot be that deep: skip the scan of an ordinary mission
+    depth = 0
+    for match in _JSON_TOKENS.finditer(text):
+        token = match.group()
+        if token in "[{":
+            depth += 1
+            if depth > MAX_JSON_DEPTH:
+                return True
+        elif token in "]}":
+            depth -= 1
+    return False
+
+
 def _load_json(text: str, name: str) -> Any:
+    if _json_too_deep(text):
+        raise MissionError(f"{name} nests JSON arrays and objects more than {MAX_JSON_DEPTH} "
+                           "deep, which no QGC plan does")
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
@@ -270,6 +410,32 @@ def _load_json(text: str, name: str) -> Any:
             f"{name} is not JSON ({exc.msg} at line {exc.lineno} column {exc.colno}) "
             f"and not QGC WPL 110, so it is no mission file"
         ) from None
+    except RecursionError:  # the depth scan above should have caught it first
+        raise MissionError(f"{name} nests JSON too deeply to be a QGC plan") from None
+    except ValueError:  # an integer of more digits than Python converts (4300)
+        raise MissionError(f"{name} holds a number with thousands of digits, which is no "
+                           "mission value") from None
+
+
+def _shown(value: Any) -> str:
+    """A short picture of a JSON value for a message: never the whole of a big one."""
+    if isinstance(value, list):
+        return f"a list of {len(value)}"
+    if isinstance(value, dict):
+        return "an object"
+    if isinstance(value, str):
+        text = json.dumps(value[:30] + ("..." if len(value) > 30 else ""))
+    elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**30:
+        text = "an integer of " + str(len(str(abs(value)))) + " digits"
+    else:
+        text = json.dumps(value)
+    return text
+
+
+def _named(value: Any) -> str:
+    """:func:`_shown`, but a string as Python writes it (a field's expected name)."""
+    return repr(value[:30] + ("..." if len(value) > 30 else "")) if isinstance(value, str) \
+        else _shown(value)
 
 
 def _plan_home(mission: dict, name: str) -> tuple[float, float, float]:
@@ -277,7 +443,8 @@ def _plan_home(mission: dict, name: str) -> tuple[float, float, float]:
     if raw is None:
         raise MissionError(f"{name} has no plannedHomePosition, so its mission has no home")
     if not isinstance(raw, list) or len(raw) != 3:
-        raise MissionError(f"{name} has plannedHomePosition {raw!r}; expected [lat, lon, alt_amsl]")
+        raise MissionError(f"{name} has plannedHomePosition {_shown(raw)}; expected "
+                           "[lat, lon, alt_amsl]")
     values = [_plan_number(v, f"plannedHomePosition entry {i + 1}", name)
               for i, v in enumerate(raw)]
     home = (values[0], values[1], values[2])
@@ -293,7 +460,7 @@ def _plan_number(value: Any, what: str, name: str) -> float:
         return math.nan
     # bool is an int in Python, but `true` is no number in a mission.
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise MissionError(f"{name}: {what} is {json.dumps(value)}, which is not a number")
+        raise MissionError(f"{name}: {what} is {_shown(value)}, which is not a number")
     value = float(value)
     # One NaN object (math.nan) from every reader, so equal missions also compare equal.
     return math.nan if math.isnan(value) else value
@@ -304,7 +471,7 @@ def _plan_integer(value: Any, what: str, name: str) -> int:
         raise MissionError(f"{name}: {what} is missing")
     if (isinstance(value, bool) or not isinstance(value, (int, float))
             or not (math.isfinite(value) and value == int(value))):
-        raise MissionError(f"{name}: {what} is {json.dumps(value)}, which is not an integer")
+        raise MissionError(f"{name}: {what} is {_shown(value)}, which is not an integer")
     return int(value)
 
 
@@ -315,19 +482,20 @@ def _plan_item(raw: Any, seq: int, name: str) -> MissionItem:
     kind = raw.get("type")
     if kind == "ComplexItem":
         complex_type = raw.get("complexItemType", "unnamed")
+        complex_type = complex_type[:40] if isinstance(complex_type, str) else _shown(complex_type)
         raise MissionError(
             f"{name}: {where} is a ComplexItem ({complex_type}), which hexlink does not fly; "
             "only SimpleItems (single commands) are supported"
         )
     if kind != "SimpleItem":
-        raise MissionError(f"{name}: {where} has type {kind!r}, not 'SimpleItem'")
+        raise MissionError(f"{name}: {where} has type {_named(kind)}, not 'SimpleItem'")
     params = raw.get("params")
     if not isinstance(params, list) or len(params) != 7:
         raise MissionError(f"{name}: {where} needs 'params' as a list of 7 values [p1..p7]")
     p = [_plan_number(v, f"{where} param {i + 1}", name) for i, v in enumerate(params)]
     auto = raw.get("autoContinue", True)
     if not isinstance(auto, bool):
-        raise MissionError(f"{name}: {where} has autoContinue {json.dumps(auto)}, not true/false")
+        raise MissionError(f"{name}: {where} has autoContinue {_shown(auto)}, not true/false")
     return MissionItem(
         command=_plan_integer(raw.get("command"), f"{where} command", name),
         frame=_plan_integer(raw.get("frame"), f"{where} frame", name),
@@ -384,6 +552,9 @@ def _parse_wpl(text: str, name: str) -> Mission:
     rows: list[tuple[int, dict[str, float]]] = []
     for lineno, line in enumerate(lines[1:], start=2):
         if line.strip():
+            if len(rows) > MAX_ITEMS:  # home and MAX_ITEMS items are the most
+                raise MissionError(f"{name} has more than {MAX_ITEMS} mission items after its "
+                                   f"home line; hexlink holds at most {MAX_ITEMS}")
             rows.append((lineno, _wpl_row(line, lineno, name)))
     if not rows:
         raise MissionError(f"{name} has no home line (seq 0) after its header")
@@ -393,7 +564,7 @@ def _parse_wpl(text: str, name: str) -> Mission:
                                f"{expected} was expected (items must be numbered 0, 1, 2, ...)")
     home = _wpl_home(rows[0], name)
     items = tuple(_wpl_item(row) for _, row in rows[1:])
-    _check_wpl_items(items, [lineno for lineno, _ in rows[1:]], name)
+    _check_wpl_items(items, [lineno for lineno, _ in rows[1:]], home, name)
     return Mission(items=items, home=home)
 
 
@@ -407,19 +578,21 @@ def _wpl_row(line: str, lineno: int, name: str) -> dict[str, float]:
     row = {column: _wpl_number(text, column, lineno, name)
            for column, text in zip(_WPL_COLUMNS, fields)}
     if row["autocontinue"] not in (0, 1):
-        raise MissionError(f"{name} line {lineno} has autocontinue {fields[-1]}, not 0 or 1")
+        raise MissionError(f"{name} line {lineno} has autocontinue {fields[-1][:30]}, not 0 or 1")
     return row
 
 
 def _wpl_number(text: str, column: str, lineno: int, name: str) -> float:
+    shown = text if len(text) <= 30 else text[:27] + "..."
     try:
         value = float(text)
     except ValueError:
-        raise MissionError(f"{name} line {lineno} has {column} '{text}', which is not a number") from None
+        raise MissionError(f"{name} line {lineno} has {column} '{shown}', which is not a number") from None
     if math.isnan(value):
         value = math.nan  # one NaN object, as the .plan reader uses
-    if column in _WPL_INTEGER_COLUMNS and not (math.isfinite(value) and value == int(value)):
-        raise MissionError(f"{name} line {lineno} has {column} '{text}', which is not an integer")
+    if column in _WPL_INTEGER_COLUMNS and not (math.isfinite(value) and value == int(value)
+                                               and abs(value) < 2**31):
+        raise MissionError(f"{name} line {lineno} has {column} '{shown}', which is not an integer")
     return value
 
 
@@ -447,9 +620,10 @@ def _wpl_item(row: dict[str, float]) -> MissionItem:
     )
 
 
-def _check_wpl_items(items: tuple[MissionItem, ...], linenos: list[int], name: str) -> None:
+def _check_wpl_items(items: tuple[MissionItem, ...], linenos: list[int],
+                     home: tuple[float, float, float], name: str) -> None:
     """Validate items, naming the file line as well as the item (item k is seq k + 1)."""
-    problem = _item_problem(items)
+    problem = _item_problem(items, home)
     if problem is not None:
         seq, message = problem
         raise MissionError(f"{name} line {linenos[seq]}: {message}")
