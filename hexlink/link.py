@@ -408,6 +408,8 @@ class UdpEndpoint:
 
 def _bound_socket(bind: Address) -> socket.socket:
     host, port = bind
+    if not 0 <= port <= 65535:  # socket.bind would raise OverflowError, not OSError
+        raise LinkError(f"cannot listen on UDP {host}:{port}: a port is 0-65535")
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         # No SO_REUSEADDR: on UDP it would let two programs share the port silently.

@@ -537,10 +537,11 @@ def _summary_lines(report: dict) -> list[str]:
 
 def run(args: argparse.Namespace) -> int:
     """``hexlink report LOG [-o FILE.png] [--json]``: print the numbers, draw the plots."""
-    if not args.rate > 0.0:
-        raise UserError(f"--rate must be positive, not {args.rate:g}")
-    if not args.acceptance_radius > 0.0:
-        raise UserError(f"--acceptance-radius must be positive, not {args.acceptance_radius:g}")
+    if not (args.rate > 0.0 and args.rate <= 1000.0):  # inf: no array that long
+        raise UserError(f"--rate must be positive and at most 1000 Hz, not {args.rate:g}")
+    if not (args.acceptance_radius > 0.0 and args.acceptance_radius <= 1000.0):
+        raise UserError("--acceptance-radius must be positive and at most 1000 m, not "
+                        f"{args.acceptance_radius:g}")
     if args.output is not None:
         if args.output.resolve() == args.log.resolve():
             raise UserError(f"the plot would overwrite the log {args.log}; choose another -o")

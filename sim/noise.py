@@ -13,7 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CommandDisturbance", "CommandNoise"]
+from hexlink.errors import HexlinkError
+
+__all__ = ["CommandDisturbance", "CommandNoise", "NoiseSeedError"]
+
+
+class NoiseSeedError(HexlinkError, ValueError):
+    """A noise seed numpy cannot take (negative, or not an integer); one sentence."""
 
 
 @dataclass(frozen=True)
@@ -36,6 +42,9 @@ class CommandNoise:
 
     @classmethod
     def from_seed(cls, seed: int) -> CommandNoise:
+        """The paper's per-run draw from ``seed`` (an integer >= 0, as numpy requires)."""
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise NoiseSeedError(f"a noise seed is an integer of 0 or more, not {seed!r}")
         rng = np.random.default_rng(seed)
         # The paper gives the noise's mean as 1 to 8 percent: positive, drawn per channel.
         bias = rng.uniform(0.01, 0.08, size=4)

@@ -57,8 +57,9 @@ def parse_home(text: str | None) -> tuple[float, float, float]:
         lat, lon, alt = (float(v) for v in text.split(","))
     except ValueError:
         raise UserError(f"--home {text!r} is not LAT,LON,ALT (three numbers)") from None
-    if not (abs(lat) <= 90.0 and abs(lon) <= 180.0 and math.isfinite(alt)):
-        raise UserError(f"--home {text!r} is not a position: latitude within 90, longitude within 180 deg")
+    if not (abs(lat) <= 90.0 and abs(lon) <= 180.0 and -1000.0 <= alt <= 10_000.0):
+        raise UserError(f"--home {text!r} is not a position: latitude within 90, longitude within "
+                        "180 deg, altitude -1000..10000 m")
     return lat, lon, alt
 
 

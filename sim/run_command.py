@@ -72,6 +72,31 @@ def _load_airframe(name: str) -> PlanarHexParams | OmniHexParams:
     return load_airframe(name)
 
 
+# Sensible upper bounds of the numeric options (their lower bound is "positive"): a day of
+# sim time, an hour between timed items (a mission hold's bound too), and a model mismatch
+# of ten times either way.
+_MAX_TIME_S = 86_400.0
+_MAX_TIMED_S = 3600.0
+_SCALES = (0.1, 10.0)
+
+
+def _check_numbers(args: argparse.Namespace) -> None:
+    """One sentence for a numeric option outside its sensible range (the positive checks
+    are :func:`_check_options`'s)."""
+    if args.max_time is not None and args.max_time > _MAX_TIME_S:
+        raise UserError(f"--max-time {args.max_time:g} is more than a day ({_MAX_TIME_S:g} s) "
+                        "of sim time")
+    if args.timed is not None and args.timed > _MAX_TIMED_S:
+        raise UserError(f"--timed {args.timed:g} is more than {_MAX_TIMED_S:g} s between items")
+    for option, value in (("--plant-mass-scale", args.plant_mass_scale),
+                          ("--plant-inertia-scale", args.plant_inertia_scale)):
+        if math.isfinite(value) and not _SCALES[0] <= value <= _SCALES[1] and value > 0:
+            raise UserError(f"{option} {value:g} is outside {_SCALES[0]:g}..{_SCALES[1]:g} (the "
+                            "plant that many times the controller's model)")
+    if args.noise is not None and args.noise < 0:
+        raise UserError(f"--noise takes a seed of 0 or more, not {args.noise}")
+
+
 def _positive(value: float | None, option: str, unit: str) -> None:
     if value is not None and not (math.isfinite(value) and value > 0):
         raise UserError(f"{option} must be a positive number{unit}")
@@ -105,6 +130,7 @@ def _check_options(args: argparse.Namespace, kind: str) -> str:
 def run_mission(args: argparse.Namespace) -> tuple[RunResult, str]:
     """Fly what ``args`` describe; returns the result and the controller flown. Raises
     :class:`UserError` (one sentence) for anything the user can fix."""
+    _check_numbers(args)
     airframe = _load_airframe(args.airframe)
     kind = airframe.kind
     controller = _check_options(args, kind)
