@@ -140,6 +140,8 @@ def test_the_sitl_pair_obeys_a_correct_station_after_one_dated_115_days_ahead(st
         wrong = stations(port, clock_ahead_s=115 * DAY_S)
         wrong.conn.mav.send(wrong.mav.param_set_encode(1, 1, b"MIS_TAKEOFF_ALT", 7.0,
                                                        m.MAV_PARAM_TYPE_REAL32))
+        # The companion says so (stderr here; a STATUSTEXT to the stations it knows).
+        sitl.wait_line(r"refused a signed message from \d+/\d+ .* ahead of our clock", 15.0)
         # A new station with a correct clock: its very first message is answered (had
         # the vehicle followed the far-future clock, it would be "more than a minute old").
         right = stations(port, link_id=1)

@@ -348,6 +348,18 @@ class CompanionCore:
                 self._log_all(raws)  # too far behind to be worth a step
         return self._flush()
 
+    def on_signing_events(self, events: Sequence, now_wall_s: float) -> list[Send]:
+        """What the GCS link's signing reported (:meth:`hexlink.link.UdpEndpoint.pop_signing_events`:
+        a correctly signed packet dated more than a minute ahead of our clock, refused): a
+        WARNING STATUSTEXT to the ground stations (and so the log) and one stderr line each."""
+        self._start(now_wall_s)
+        for event in events:
+            self.say(f"hexlink companion: {event.sentence()}")
+            if self.gcs_mav is not None:
+                self._to_gcs([self.gcs_mav.statustext_encode(mavlink.MAV_SEVERITY_WARNING,
+                                                             event.statustext().encode())])
+        return self._flush()
+
     def on_gcs(self, packets: Sequence[Packet], address: Address, now_wall_s: float) -> list[Send]:
         """One datagram's packets from the ground station at ``address`` (none for garbage);
         returns what may go out now (answers are paced: the rest waits for :meth:`paced` or

@@ -381,6 +381,9 @@ class CompanionLoop:
                 self._send(core.on_gcs([], address, self._wall()))  # still counted by the flood meter
             else:
                 self._send(core.on_gcs(link.parse(data, address), address, self._wall()))
+                events = link.pop_signing_events()
+                if events:
+                    self._send(core.on_signing_events(events, self._wall()))
             if self._plant_waits():
                 break
             if self._wall() >= deadline:
