@@ -53,7 +53,7 @@ class AirframeError(HexlinkError, ValueError):
 
 @dataclass(frozen=True)
 class PlanarHexParams:
-    """Seed 000, Section 4 (plus k_T and thrust limits from DESIGN.md section 5).
+    """Seed 000, Section 4 (plus k_T and thrust limits from docs/airframes.md#planar-hex).
 
     Motors sit at azimuth 30 deg + 60 deg * (i - 1) from the nose towards the right wing,
     which is the geometry of eq. 34. Odd motors give +k_r N m of yaw torque per newton.
@@ -92,7 +92,7 @@ class PlanarHexParams:
 
 @dataclass(frozen=True)
 class OmniHexParams:
-    """Seed 001, Section 4. Rotor axes and arms: DESIGN.md section 5 (recovered from eq. 8)."""
+    """Seed 001, Section 4. Rotor axes and arms: docs/airframes.md#omni-hex (recovered from eq. 8)."""
 
     mass_kg: float = 0.5
     inertia_x_kgm2: float = 0.01

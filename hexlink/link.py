@@ -1,7 +1,7 @@
-"""MAVLink over UDP: the only module in ``hexlink`` that owns sockets (DESIGN.md section 2).
+"""MAVLink over UDP: the only module in ``hexlink`` that owns sockets (docs/architecture.md).
 
 A :class:`UdpEndpoint` is one bound UDP socket speaking MAVLink 2 as system 1, component 1
-(MAVLINK.md "Identity and transport"). Both links use it:
+(docs/mavlink.md#identity-and-transport). Both links use it:
 
 * the **plant link**: the companion binds an ephemeral port and talks to the plant's
   address (the plant, ``sim/plant.py``, binds its well-known port with the same class);

@@ -2,7 +2,7 @@
 
 The paper (Bezerra and Santos) writes the dynamics in a z-up ground frame S_g and a body
 frame S_b with passive attitude matrices (v_b = D^{b/g} v_g). hexlink works in NED/FRD with
-an active body-to-NED quaternion (DESIGN.md section 3). The edge between the two is a
+an active body-to-NED quaternion (docs/frames-and-units.md). The edge between the two is a
 proper rotation, 180 deg about x (``PAPER_TO_NED`` = diag(1, -1, -1)):
 
 * paper ground frame S_g = (x north, y west, z up)  ->  NED  (north, east, down);
@@ -11,17 +11,17 @@ proper rotation, 180 deg about x (``PAPER_TO_NED`` = diag(1, -1, -1)):
 Both frames map by the same constant rotation C, so a body-to-NED rotation is
 ``R = C (D^{b/g})^T C`` and every vector equation keeps its form.
 
-Rotor set (eqs. 1-8, DESIGN.md section 5), in the paper's body frame: rotors 1, 2 thrust
+Rotor set (eqs. 1-8, docs/airframes.md#omni-hex), in the paper's body frame: rotors 1, 2 thrust
 along +z_b with arms at +-x; rotors 3, 4 along +x_b with arms at -+y; rotors 5, 6 along
 +y_b with arms at +-z; |arm| = l. Rotor i adds a reaction torque (-1)^(i+1) k f_i along its
 axis, k = k_tau / k_f. This geometry reproduces Gamma of eq. 8 exactly
 (:func:`wrench_from_thrusts_paper`); the FRD wrench used by :func:`derivative` is that
 wrench rotated by C, written out term by term because it runs four times per RK4 step.
 
-The rotors are reversible (DESIGN.md seed 001 erratum 4): ``f = k_f w |w|``.
+The rotors are reversible (seed 001 erratum 4, docs/errata.md): ``f = k_f w |w|``.
 
 The hot path (:func:`derivative`, :func:`step`) is plain floats, no numpy: a 1 kHz plant
-step has to cost microseconds (STYLE.md, rotorpy note).
+step has to cost microseconds (docs/architecture.md#style).
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ STATE_SIZE = 13
 PAPER_TO_NED = ((1.0, 0.0, 0.0), (0.0, -1.0, 0.0), (0.0, 0.0, -1.0))
 
 # Unit rotor axes e_i,b and unit arm directions l_i,b / l in the paper's body frame
-# (DESIGN.md section 5, recovered from eq. 8).
+# (docs/airframes.md#omni-hex, recovered from eq. 8).
 ROTOR_AXES_PAPER = (
     (0.0, 0.0, 1.0), (0.0, 0.0, 1.0),
     (1.0, 0.0, 0.0), (1.0, 0.0, 0.0),

@@ -1,4 +1,4 @@
-"""Seed 000 planar hexrotor dynamics: eq. 1 / eq. 5 with the errata of DESIGN.md section 6.
+"""Seed 000 planar hexrotor dynamics: eq. 1 / eq. 5 with the errata of docs/errata.md#seed-000.
 
 State (eq. 2, the paper's order), plain floats::
 
@@ -12,7 +12,7 @@ with the exact kinematics so that every consumer sees the same :class:`VehicleSt
 Input ``u``: the six motor thrusts in newtons, motors at azimuth 30 + 60 (i - 1) deg
 (eq. 34's geometry; erratum 6).
 
-Errata applied (numbers as in DESIGN.md section 6):
+Errata applied (numbers as in docs/errata.md#seed-000):
 
 * 5 - heading uses I_z, roll I_x; the roll gyroscopic term divides by I_x.
 * 6 - roll arm from eq. 34 (l_r/2 and l_r), not sqrt(3)/2 l_r.

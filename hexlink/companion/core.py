@@ -1,6 +1,6 @@
 """The companion's core, sans-IO: plant states in, controls out, the vehicle, the ground stations.
 
-:class:`CompanionCore` wires them (DESIGN.md section 1) without owning a socket or a clock:
+:class:`CompanionCore` wires them (docs/architecture.md) without owning a socket or a clock:
 every plant state (ODOMETRY) becomes a :class:`~hexlink.state.VehicleState`; the vehicle's
 :class:`~hexlink.flight_plan.FlightPlan` says what to fly; a new ``plan.epoch`` rebuilds the
 controller on a route from where the vehicle is through ``plan.waypoints``; the
@@ -25,7 +25,7 @@ Rules that matter
 * Backlog (real time): of the new states handed in one :meth:`~CompanionCore.on_plant`
   call, only the last ``_MAX_BACKLOG`` are stepped (the controllers are fixed-rate: a state
   skipped is a period they never see); the older ones are logged, not stepped.
-* Clock (DESIGN.md section 3): the companion's clock is the last plant time it saw. While
+* Clock (docs/plant-link.md): the companion's clock is the last plant time it saw. While
   the plant is silent it runs on the wall clock (heartbeats and timeouts go on), and it
   never goes back: when the plant returns, or restarts at t = 0, an offset keeps it
   monotonic (zero in any uninterrupted run, where clock = plant time exactly).
@@ -38,7 +38,7 @@ Rules that matter
   ``write(data, time_us)``): both links, every packet in and out exactly as on the wire (a
   re-sent state and its re-sent answer appear twice with the same ``time_usec``),
   timestamped with the companion's clock in microseconds, i.e. plant time (the reader's
-  and the replay's clock, DESIGN.md section 8). The hexlink preamble
+  and the replay's clock, docs/plant-link.md#logs). The hexlink preamble
   (:mod:`hexlink.log_preamble`) opens it and is written again whenever what it says
   changed; a plan marker follows the state that caused each rebuild, a gains marker each
   change of gains, both before the answer to that state (what replay rebuilds from).
@@ -314,7 +314,7 @@ class CompanionCore:
         self._started_wall = start_wall_s
         self._said_waiting = False
         self._preamble_key: tuple | None = None
-        self._write_preamble(force=True)  # a log stands on its own (DESIGN.md section 8)
+        self._write_preamble(force=True)  # a log stands on its own (docs/plant-link.md#logs)
 
     # --- the three entry points ---------------------------------------------------------
 

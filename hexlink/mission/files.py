@@ -1,6 +1,6 @@
 """Mission files: QGroundControl ``.plan`` (JSON) and QGC WPL 110 (``.waypoints``).
 
-MAVLINK.md section "Files" describes both formats. A loaded file becomes a
+docs/missions.md#files describes both formats. A loaded file becomes a
 :class:`~hexlink.mission.items.Mission`: the items as the file carries them (``x``/``y``
 latitude/longitude in degrees for global frames, ``z`` altitude in the frame's units) plus
 the home they refer to, ``(lat_deg, lon_deg, alt_amsl_m)``.

@@ -1,4 +1,4 @@
-"""The vehicle side of the MAVLink mission protocol, sans-IO (STYLE.md, after h11).
+"""The vehicle side of the MAVLink mission protocol, sans-IO (after h11: docs/architecture.md#style).
 
 :class:`MissionTransfer` takes received pymavlink messages and the time, and returns the
 replies to send; it never touches a socket or a clock. ``handle(msg, now_s)`` answers one
@@ -9,7 +9,7 @@ event (:class:`MissionCommitted`, :class:`MissionCleared`, :class:`CurrentReques
 progress through the mission moves the current item with :meth:`MissionTransfer.set_current`,
 which raises no event.
 
-What ground stations need from this (MAVLINK.md, "Mission protocol, vehicle side"):
+What ground stations need from this (docs/mavlink.md#mission-protocol):
 
 - Upload: MISSION_COUNT -> MISSION_REQUEST_INT for 0..N-1 -> MISSION_ACK ACCEPTED. Items
   come as MISSION_ITEM_INT (x/y scaled by 1e7 in global frames, 1e4 in local frames) or as
