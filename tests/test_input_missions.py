@@ -21,8 +21,10 @@ from hypothesis import strategies as st
 from input_checks import deadline, outcome, refusal
 
 import sim.cli
+from hexlink.mission.feasibility import check_mission
 from hexlink.mission.files import MAX_FILE_BYTES, MAX_ITEMS, load_mission
 from hexlink.mission.items import MissionError
+from hexlink.params import Params
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 PLAN = json.loads((MISSIONS / "seed000_test1.plan").read_text())
@@ -133,12 +135,13 @@ def test_items_of_nasty_numbers_are_refused_in_one_sentence_or_fly(tmp_path_fact
         _flies(path, airframe)
 
 
+# A file's items are judged as an upload's (hexlink.mission.validate): the same sentence
+# for the same number whichever way it reaches the vehicle. (A negative hold or radius
+# means "the default", as navigation flies it, and is not refused.)
 @pytest.mark.parametrize(("params", "place"), [
-    ([1e15, 0, 0, None], "hold time param1 = 1e+15 s"),
-    ([-1.0, 0, 0, None], "hold time param1 = -1 s"),
-    ([0, 1e300, 0, None], "acceptance radius param2 = 1e+300 m"),
-    ([0, -5.0, 0, None], "acceptance radius param2 = -5 m"),
-    ([0, 0, 0, 1e30], "yaw param4 = 1e+30 deg"),
+    ([1e15, 0, 0, None], "holds 1e+15 s, longer than 3600 s (param 1)"),
+    ([0, 1e300, 0, None], "has acceptance radius 1e+300 m, larger than 50 m (param 2)"),
+    ([0, 0, 0, 1e30], "has heading 1e+30 degrees, outside -360..360 (param 4)"),
 ])
 def test_the_nasty_number_is_named(tmp_path, params, place):
     doc = copy.deepcopy(PLAN)
@@ -147,23 +150,27 @@ def test_the_nasty_number_is_named(tmp_path, params, place):
     path.write_text(json.dumps(doc))
     with pytest.raises(MissionError) as caught:
         load_mission(path)
-    assert f"mission item 1 (NAV_WAYPOINT) has {place}" in str(caught.value)
+    assert f"mission item 1 {place}" in str(caught.value)
 
 
 def test_far_and_high_positions_and_homes_are_named(tmp_path):
+    # How far and how high is the feasibility check's, with the vehicle's parameters; the
+    # file itself only bounds its home.
     cases = [
-        ((1, [0, 0, 0, None, 2e5, 0.0, -5.0]), "is 200 km from home"),
-        ((1, [0, 0, 0, None, 3.0, 0.0, -2e4]), "is 20000 m above home"),
-        ((3, [0, 0, 0, None, 55.9, 37.5, 2e4]), "is 20000 m above home"),
-        ((0, [0, 0, 0, None, 55.9, 37.5, -2000.0]), "is -2180 m above home"),
+        ((1, [0, 0, 0, None, 2e5, 0.0, -5.0]), "200.0 km from item 0, farther than MIS_DIST_WPS"),
+        ((1, [0, 0, 0, None, 3.0, 0.0, -2e4]), "20000 m above home"),
+        ((3, [0, 0, 0, None, 55.9, 37.5, 2e4]), "20000 m above home"),
+        ((0, [0, 0, 0, None, 55.9, 37.5, -2000.0]), "below home"),
     ]
+    limits = Params(airframe_kind="planar-hex").feasibility_limits()
     for (frame, params), expected in cases:
         doc = copy.deepcopy(PLAN)
         doc["mission"]["items"][1].update(frame=frame, params=params)
         path = tmp_path / "m.plan"
         path.write_text(json.dumps(doc))
-        with pytest.raises(MissionError, match=expected):
-            load_mission(path)
+        mission = load_mission(path)
+        problem = check_mission(mission.items, mission.home, limits)
+        assert problem is not None and expected in problem.message, (expected, problem)
     doc = copy.deepcopy(PLAN)
     doc["mission"]["plannedHomePosition"][2] = 1e300
     path.write_text(json.dumps(doc))
@@ -173,7 +180,7 @@ def test_far_and_high_positions_and_homes_are_named(tmp_path):
     doc["mission"]["items"][1]["params"][1] = 1e30
     doc["mission"]["plannedHomePosition"][2] = 180.0
     path.write_text(json.dumps(doc))
-    with pytest.raises(MissionError, match=r"\(DO_CHANGE_SPEED\) has speed param2 = 1e\+30 m/s"):
+    with pytest.raises(MissionError, match=r"changes the speed to 1e\+30 m/s"):
         load_mission(path)
 
 

@@ -21,10 +21,11 @@ Infinite parameters are refused both ways: neither format can carry them faithfu
 Every failure a user can cause is a :class:`~hexlink.mission.items.MissionError` whose
 message is one sentence that starts with the file's name. Files are bounded before they
 are parsed (:data:`MAX_FILE_BYTES`, JSON nested at most :data:`MAX_JSON_DEPTH` deep, at
-most :data:`MAX_ITEMS` items), and beyond what the vehicle validates a file's numbers must
-be sensible (:func:`sensible_problem`: hold times, acceptance radii, angles, speeds, how
-far from home and how high), so that a typing slip is one sentence rather than a flight
-that holds for 10^15 s or a radius whose square overflows.
+most :data:`MAX_ITEMS` items), and a file's items are validated as an upload's are
+(:func:`hexlink.mission.validate.validate_items`: hold times, acceptance radii, angles,
+speeds), so that a typing slip is one sentence rather than a flight that holds for 10^15 s
+or a radius whose square overflows; how high and how far from home is the vehicle's
+feasibility check (:mod:`hexlink.mission.feasibility`), which ``hexsim run`` applies too.
 """
 
 from __future__ import annotations
@@ -37,14 +38,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from hexlink.mission.items import (
-    GLOBAL_FRAMES,
-    MAV_CMD_DO_CHANGE_SPEED,
-    MAV_CMD_NAV_LAND,
-    MAV_CMD_NAV_LOITER_TIME,
-    MAV_CMD_NAV_RETURN_TO_LAUNCH,
-    MAV_CMD_NAV_TAKEOFF,
     MAV_CMD_NAV_WAYPOINT,
-    MAV_CMD_WAYPOINT_USER_1,
     MAV_FRAME_GLOBAL,
     MAV_FRAME_GLOBAL_INT,
     Mission,
@@ -64,7 +58,6 @@ __all__ = [
     "load_mission",
     "parse_mission",
     "save_mission",
-    "sensible_problem",
 ]
 
 PLAN_SUFFIXES = frozenset({".plan"})
@@ -88,22 +81,8 @@ MAX_FILE_BYTES = 8 << 20  # a 1000-item .plan is about 300 kB
 MAX_JSON_DEPTH = 64  # a QGC plan nests 6 deep; Python's parser recurses (RecursionError)
 MAX_ITEMS = 1000  # what the vehicle holds (hexlink.mission.transfer.MissionTransfer)
 
-# Sensible ranges (ends included) of what a file's items mean; see sensible_problem.
-_HOLD_S = (0.0, 3600.0)
-_RADIUS_M = (0.0, 1000.0)
-_ANGLE_DEG = (-360.0, 360.0)
-_SPEED_MPS = (0.0, 100.0)  # exclusive at 0: -1 (no change) and -2 (default) are the others
+# The home a file may give (its items are judged by hexlink.mission.validate and feasibility).
 _HOME_ALT_M = (-1000.0, 10_000.0)  # metres AMSL: the Dead Sea to well above Everest
-_HEIGHT_M = (-1000.0, 10_000.0)  # above (or below) home
-_DISTANCE_M = 100_000.0  # from home, north and east, in the local frames
-_NAMES = {MAV_CMD_NAV_WAYPOINT: "NAV_WAYPOINT", MAV_CMD_NAV_LOITER_TIME: "NAV_LOITER_TIME",
-          MAV_CMD_NAV_LAND: "NAV_LAND", MAV_CMD_NAV_TAKEOFF: "NAV_TAKEOFF",
-          MAV_CMD_DO_CHANGE_SPEED: "DO_CHANGE_SPEED", MAV_CMD_WAYPOINT_USER_1: "WAYPOINT_USER_1"}
-_HOLDS = frozenset({MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LOITER_TIME, MAV_CMD_WAYPOINT_USER_1})
-_YAWS = frozenset({MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF,
-                   MAV_CMD_WAYPOINT_USER_1})
-_NO_POSITION = frozenset({MAV_CMD_DO_CHANGE_SPEED, MAV_CMD_NAV_RETURN_TO_LAUNCH})
-_AMSL = frozenset({0, 5})
 
 
 # ---------------------------------------------------------------------------------------
@@ -257,8 +236,10 @@ def _item_problem(items: tuple[MissionItem, ...],
     """The first item a reader would refuse, as (index, sentence), or None.
 
     :func:`validate_items` judges commands, frames and coordinates; here we add what the
-    file formats cannot carry: an infinite param1..param4 (NaN is fine, it means default),
-    more than :data:`MAX_ITEMS` items, and numbers outside :func:`sensible_problem`'s ranges.
+    file formats cannot carry: an infinite param1..param4 (NaN is fine, it means default)
+    and more than :data:`MAX_ITEMS` items. The ranges of what the numbers mean (hold times,
+    radii, angles, speeds) are :mod:`hexlink.mission.validate`'s, and how high and how far
+    :mod:`hexlink.mission.feasibility`'s, the same for a file as for an upload.
     """
     if len(items) > MAX_ITEMS:
         return MAX_ITEMS, f"holds {len(items)} mission items; hexlink holds at most {MAX_ITEMS}"
@@ -270,67 +251,6 @@ def _item_problem(items: tuple[MissionItem, ...],
     problem = validate_items(items)
     if problem is not None:
         return problem.seq, problem.message
-    for seq, item in enumerate(items):
-        sentence = sensible_problem(item, seq, home)
-        if sentence is not None:
-            return seq, sentence
-    return None
-
-
-def _outside(value: float, bounds: tuple[float, float]) -> bool:
-    """Outside ``bounds`` (NaN, "the default", never is)."""
-    return not math.isnan(value) and not bounds[0] <= value <= bounds[1]
-
-
-def sensible_problem(item: MissionItem, seq: int, home: tuple[float, float, float]) -> str | None:
-    """Why a valid item's numbers make no sense for a hexrotor, in one sentence, or None.
-
-    The ranges: hold time (param1 of NAV_WAYPOINT, NAV_LOITER_TIME, WAYPOINT_USER_1)
-    0..3600 s; acceptance radius (NAV_WAYPOINT param2) 0..1000 m; roll, pitch and yaw in
-    degrees within +-360; DO_CHANGE_SPEED's speed above 0 and at most 100 m/s, or -1 (no
-    change) or -2 (default); a local position at most 100 km north or east of home; any
-    position -1000..10000 m above home. NaN stays "the default" everywhere.
-    """
-    cmd = item.command
-    what = f"mission item {seq} ({_NAMES.get(cmd, f'command {cmd}')})"
-    if cmd in _HOLDS and _outside(item.param1, _HOLD_S):
-        return f"{what} has hold time param1 = {item.param1:g} s, outside 0..{_HOLD_S[1]:g} s"
-    if cmd == MAV_CMD_NAV_WAYPOINT and _outside(item.param2, _RADIUS_M):
-        return (f"{what} has acceptance radius param2 = {item.param2:g} m, outside "
-                f"0..{_RADIUS_M[1]:g} m")
-    if cmd == MAV_CMD_WAYPOINT_USER_1:
-        for index, axis in ((2, "roll"), (3, "pitch")):
-            value = (item.param2, item.param3)[index - 2]
-            if _outside(value, _ANGLE_DEG):
-                return f"{what} has {axis} param{index} = {value:g} deg, outside -360..360 deg"
-    if cmd in _YAWS and _outside(item.param4, _ANGLE_DEG):
-        return f"{what} has yaw param4 = {item.param4:g} deg, outside -360..360 deg"
-    if cmd == MAV_CMD_DO_CHANGE_SPEED:
-        speed = item.param2
-        if speed not in (-1.0, -2.0) and not math.isnan(speed) and not (
-                _SPEED_MPS[0] < speed <= _SPEED_MPS[1]):
-            return (f"{what} has speed param2 = {speed:g} m/s; hexlink flies above 0 and at most "
-                    f"{_SPEED_MPS[1]:g} m/s (-1: no change, -2: the default)")
-    if cmd in _NO_POSITION:
-        return None
-    return _position_problem(item, what, home)
-
-
-def _position_problem(item: MissionItem, what: str, home: tuple[float, float, float]) -> str | None:
-    frame = item.frame
-    if frame in GLOBAL_FRAMES:
-        # Latitude and longitude are bounded already; how far they are from home is the
-        # mission's business (a mission downloaded from a vehicle homed elsewhere).
-        north = east = 0.0
-        up = item.z - home[2] if frame in _AMSL else item.z
-    else:  # local NED (1) or ENU (4), metres from home; validate_items refused the rest
-        north, east, up = (item.x, item.y, -item.z) if frame == 1 else (item.y, item.x, item.z)
-    if max(abs(north), abs(east)) > _DISTANCE_M:
-        return (f"{what} is {max(abs(north), abs(east)) / 1000.0:.4g} km from home; hexlink flies "
-                f"within {_DISTANCE_M / 1000.0:g} km of it")
-    if _outside(up, _HEIGHT_M):
-        return (f"{what} is {up:g} m above home; hexlink flies {_HEIGHT_M[0]:g}..{_HEIGHT_M[1]:g} m "
-                "above it")
     return None
 
 

@@ -151,7 +151,8 @@ def _position_problem(item: MissionItem, seq: int) -> ItemProblem | None:
                                   (item.y, MAV_MISSION_INVALID_PARAM6_Y, "y")):
             if not math.isfinite(value):
                 return ItemProblem(seq, code, f"mission item {seq} has a non-finite {axis}")
-            if not _INT32_MIN <= round(value * _LOCAL_SCALE) <= _INT32_MAX:
+            # Compared as floats: value * 1e4 may overflow to inf, which round() refuses.
+            if not _INT32_MIN <= value * _LOCAL_SCALE <= _INT32_MAX:
                 return ItemProblem(seq, code, f"mission item {seq} has {axis} {value} m, beyond 214 km")
     if not math.isfinite(item.z):
         return ItemProblem(seq, MAV_MISSION_INVALID_PARAM7, f"mission item {seq} has a NaN or infinite altitude")
