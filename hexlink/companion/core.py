@@ -82,24 +82,22 @@ they were, byte for byte.
 
 from __future__ import annotations
 
-import enum
 import math
 import sys
 from collections.abc import Callable, Iterable, Sequence
-from typing import Any, NamedTuple, Protocol
+from typing import Any, NamedTuple
 
 from hexlink.airframe import Airframe
+from hexlink.companion.flight_log import FlightLog, LogSink, PreambleFacts
 from hexlink.companion.flood import (
     DEFAULT_FLOOD_BURST,
     DEFAULT_FLOOD_RATE_HZ,
-    FloodMeter,
-    FloodStarted,
 )
+from hexlink.companion.ground_stations import RELEASE_PER_CALL, GroundStations, Link, Send
 from hexlink.companion.pacing import (
     DEFAULT_GCS_BURST_BYTES,
     DEFAULT_GCS_QUEUE_DATAGRAMS,
     DEFAULT_GCS_RATE_BYTES_PER_S,
-    ListCursor,
     Pacer,
 )
 from hexlink.controllers import (
@@ -110,7 +108,7 @@ from hexlink.controllers import (
     with_params,
 )
 from hexlink.flight_plan import FlightPlan, FlightProgress, PlanKind, VehicleProtocol
-from hexlink.log_preamble import params_marker_messages, plan_marker_messages, preamble_messages
+from hexlink.log_preamble import params_marker_messages, plan_marker_messages
 from hexlink.params import Params
 from hexlink.plant_link import (
     ODOMETRY_ID,
@@ -133,38 +131,10 @@ _SILENT_OBSERVE_S = 0.1
 _MAX_BACKLOG = 5  # real time: states queued beyond this many are logged, not stepped
 _TICK_US = 20_000  # vehicle.tick at 50 Hz of companion clock
 _ZERO_THRUSTS = (0.0,) * 6
-_RELEASE_PER_CALL = 16  # paced datagrams on_gcs and tick send at most (the loop asks for more)
-_LIST_LOW_WATER = 8  # a parameter list is fed while every destination has fewer waiting
-_DROP_QUIET_S = 2.0  # wall s without drops to a destination before its next drop is said again
-# Mission transfers go one message for one of the other side's: no flood, however fast.
-_SOLICITED = frozenset({mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT, mavlink.MAVLINK_MSG_ID_MISSION_ITEM,
-                        mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_INT, mavlink.MAVLINK_MSG_ID_MISSION_REQUEST})
 
 
 def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
-
-
-class Link(enum.Enum):
-    """Which link a :class:`Send` goes out on."""
-
-    PLANT = "plant"
-    GCS = "gcs"
-
-
-class Send(NamedTuple):
-    """One datagram to send: its bytes, where to, and on which link."""
-
-    data: bytes
-    address: Address
-    link: Link
-
-
-class LogSink(Protocol):
-    """What the core writes its log to (a :class:`hexlink.tlog.TlogWriter` is one):
-    ``write(data, time_us)`` with raw bytes or a pymavlink message, time in microseconds."""
-
-    def write(self, data, time_us: int) -> None: ...
 
 
 class StepRecord(NamedTuple):
@@ -263,9 +233,6 @@ class CompanionCore:
         check_controller(airframe, self.controller_name)
         self.plant_address: Address = (plant_address[0], plant_address[1])
         self.plant_mav = plant_mav if plant_mav is not None else mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-        self.gcs_mav = gcs_mav
-        self.gcs_push_to: tuple[Address, ...] = tuple((a[0], a[1]) for a in gcs_push_to)
-        self.gcs_peers: dict[tuple[int, int], Address] = {}  # (sysid, compid) -> last address
         self.log = log
         self.control_period_s = control_period_s
         self.silence_s = silence_s
@@ -273,6 +240,7 @@ class CompanionCore:
         self.on_state = on_state
         self.on_step = on_step
         self._out: list[Send] = []
+        self.flight_log = FlightLog(log, lambda: self._now_us)
         # Controller for the plan epoch it was built for.
         self.controller: Any = None  # a controller of hexlink.controllers, or None
         self._memory: Any = None
@@ -288,16 +256,11 @@ class CompanionCore:
         self.last_state: VehicleState | None = None
         self.skipped_states = 0
         # Ground-station link: pacing, the parameter list, floods (module docstring).
-        self._pacer = Pacer(gcs_rate_bytes_per_s, gcs_burst_bytes, gcs_queue_datagrams)
-        self._list = ListCursor()
-        self._flood = FloodMeter(flood_rate_hz, flood_burst)
-        self.gcs_flood_messages = 0
-        self.gcs_shed = 0
-        self.gcs_deferred = 0
-        self.gcs_dropped = 0
-        self._drops_said: dict[Address, float] = {}  # destination -> wall s of its last drop
-        self._wall = 0.0 if start_wall_s is None else start_wall_s  # the last call's wall time
-        self._call = 0  # which entry-point call this is (what waited is what a later one sent)
+        self.gcs = GroundStations(gcs_mav, gcs_push_to, out=self._out, log=self.flight_log.write, say=say,
+                                  params=self._params, rate_bytes_per_s=gcs_rate_bytes_per_s,
+                                  burst_bytes=gcs_burst_bytes, queue_datagrams=gcs_queue_datagrams,
+                                  flood_rate_hz=flood_rate_hz, flood_burst=flood_burst,
+                                  wall_s=0.0 if start_wall_s is None else start_wall_s)
         # Plant link.
         self._answered_us = -1
         self._answer: bytes | None = None
@@ -313,8 +276,7 @@ class CompanionCore:
         self._last_tick_us = -_TICK_US
         self._started_wall = start_wall_s
         self._said_waiting = False
-        self._preamble_key: tuple | None = None
-        self._write_preamble(force=True)  # a log stands on its own (docs/plant-link.md#logs)
+        self.flight_log.write_preamble(self._preamble_facts(), force=True)  # a log stands on its own
 
     # --- the three entry points ---------------------------------------------------------
 
@@ -338,14 +300,14 @@ class CompanionCore:
             if fields is not None and state is None:
                 self.bad_states += 1
             if state is None or fields is None:
-                self._log_all(raws)
+                self.flight_log.write_all(raws)
             elif odometry_time_us(fields) == self._answered_us:
                 self._on_resent_state(raws, now_wall_s)
             elif i in keep:
                 self._on_state(odometry_time_us(fields), state, raws, odometry_reset_counter(fields), now_wall_s)
             else:
                 self.skipped_states += 1
-                self._log_all(raws)  # too far behind to be worth a step
+                self.flight_log.write_all(raws)  # too far behind to be worth a step
         return self._flush()
 
     def on_signing_events(self, events: Sequence, now_wall_s: float) -> list[Send]:
@@ -353,11 +315,7 @@ class CompanionCore:
         a correctly signed packet dated more than a minute ahead of our clock, refused): a
         WARNING STATUSTEXT to the ground stations (and so the log) and one stderr line each."""
         self._start(now_wall_s)
-        for event in events:
-            self.say(f"hexlink companion: {event.sentence()}")
-            if self.gcs_mav is not None:
-                self._to_gcs([self.gcs_mav.statustext_encode(mavlink.MAV_SEVERITY_WARNING,
-                                                             event.statustext().encode())])
+        self.gcs.signing_events(events)
         return self._flush()
 
     def on_gcs(self, packets: Sequence[Packet], address: Address, now_wall_s: float) -> list[Send]:
@@ -366,79 +324,75 @@ class CompanionCore:
         :meth:`tick`). Every packet is logged; decoded ones (``msg`` not None) go to the
         vehicle, except PARAM_REQUEST_LIST, which starts or joins the link's list."""
         self._start(now_wall_s)
-        address = (address[0], address[1])
-        self._meter(packets, address, now_wall_s)
-        queued_before = self._pacer.counters.queued
-        for packet in packets:  # as the link remembers them: every packet of the datagram first
-            self.gcs_peers[(packet.sysid, packet.compid)] = address
-        params = self._params()
-        for packet in packets:
-            self._log(packet.raw)
-            msg = packet.msg
-            if msg is None:
-                continue
-            if params is not None and self._lists_paced(packet) and params.wants_list(msg):
-                self._list.request(params.count)
-                continue
-            self._reply(self.vehicle.handle(msg, self.now_s), packet.sysid, address)
-        # What this datagram's answers cost, no more: the backlog (a list, older answers)
-        # is the paced stage's, so that reading stays cheap while a list goes out.
-        queued = self._pacer.counters.queued - queued_before
-        if queued:
-            self._release(now_wall_s, min(queued, _RELEASE_PER_CALL), feed_list=False)
+        self.gcs.receive(packets, address, self.vehicle, self.now_s)
         return self._flush()
 
     def gcs_admit(self, address: Address, now_wall_s: float) -> bool:
         """Before parsing a datagram from ``address``: False to shed it (its source floods
         and had its share, :meth:`hexlink.companion.flood.FloodMeter.admit`); it is counted
         (``gcs_flood_messages``, ``gcs_shed``) and must not be handed to :meth:`on_gcs`."""
-        address = (address[0], address[1])
-        if self._flood.admit(address, now_wall_s):
-            return True
-        self.gcs_shed += 1
-        self.gcs_flood_messages += 1
-        return False
+        self.gcs.wall = now_wall_s
+        return self.gcs.admit(address)
 
     def gcs_backlog(self, waiting: bool, now_wall_s: float) -> list[Send]:
         """The loop's word after a ground-station pass: ``waiting`` if it left datagrams
         unread (its budget ran out). Input left waiting for long is a flood
         (:meth:`hexlink.companion.flood.FloodMeter.backlog`); returns its report, if any."""
         self._start(now_wall_s)
-        for started in self._flood.backlog(waiting, now_wall_s):
-            self._say_flood(started)
+        self.gcs.backlog(waiting)
         return self._flush()
 
     def paced(self, now_wall_s: float, max_datagrams: int | None = None) -> list[Send]:
         """Answers the bandwidth lets go at ``now_wall_s``, at most ``max_datagrams``
         (None: all it allows); the loop calls this after the ground stations' input."""
         self._start(now_wall_s)
-        self._release(now_wall_s, max_datagrams)
+        self.gcs.release(now_wall_s, max_datagrams)
         return self._flush()
 
     def next_paced_wall_s(self, now_wall_s: float) -> float | None:
         """Wall time (s) by which :meth:`paced` has something to send (None: nothing waits)."""
-        if self._list.active and self.gcs_mav is not None:
-            return now_wall_s
-        return self._pacer.next_release_s(now_wall_s)
+        return self.gcs.next_release_s(now_wall_s)
+
+    # The ground-station figures, by the names the loop, the launcher and the tests read.
+
+    @property
+    def gcs_flood_messages(self) -> int:
+        return self.gcs.flood_messages
+
+    @property
+    def gcs_shed(self) -> int:
+        return self.gcs.shed
+
+    @property
+    def gcs_deferred(self) -> int:
+        return self.gcs.deferred
+
+    @property
+    def gcs_dropped(self) -> int:
+        return self.gcs.dropped
+
+    @property
+    def _pacer(self) -> Pacer:
+        return self.gcs.pacer
 
     @property
     def gcs_pending(self) -> int:
         """Answers waiting for bandwidth, all destinations together."""
-        return self._pacer.total_pending
+        return self.gcs.pacer.total_pending
 
     @property
     def gcs_coalesced(self) -> int:
-        return self._pacer.counters.coalesced + self._list.joined
+        return self.gcs.pacer.counters.coalesced + self.gcs.list.joined
 
     @property
     def gcs_dropped_by_type(self) -> dict[str, int]:
         """Dropped answers by message name."""
-        return dict(self._pacer.counters.dropped_by_type)
+        return dict(self.gcs.pacer.counters.dropped_by_type)
 
     @property
     def param_lists(self) -> int:
         """Parameter lists begun (a request while one runs joins it instead)."""
-        return self._list.lists
+        return self.gcs.list.lists
 
     def tick(self, now_wall_s: float, release: bool = True) -> list[Send]:
         """The timers at wall time ``now_wall_s`` (s): the plant heartbeat (1 Hz), plant
@@ -460,15 +414,15 @@ class CompanionCore:
             if not self._silent:
                 self._silent = True
                 host, port = self.plant_address
-                self._report(f"no state from the plant at {host}:{port} for {self.silence_s:g} s: "
+                self.gcs.report(f"no state from the plant at {host}:{port} for {self.silence_s:g} s: "
                              "state invalid", mavlink.MAV_SEVERITY_WARNING)
             if wall >= self._next_silent_observe:
                 self._next_silent_observe = wall + _SILENT_OBSERVE_S
-                self._to_gcs(self.vehicle.observe(None, list(_ZERO_THRUSTS), None, self.now_s))
+                self.gcs.broadcast(self.vehicle.observe(None, list(_ZERO_THRUSTS), None, self.now_s))
         if self._now_us - self._last_tick_us >= _TICK_US:
             self._tick()
         if release:
-            self._release(wall, _RELEASE_PER_CALL)
+            self.gcs.release(wall, RELEASE_PER_CALL)
         return self._flush()
 
     @property
@@ -491,8 +445,7 @@ class CompanionCore:
     def _start(self, wall: float) -> None:
         if self._started_wall is None:
             self._started_wall = wall
-        self._wall = wall
-        self._call += 1
+        self.gcs.begin(wall)
 
     def _clock_from_plant(self, time_us: int) -> None:
         now = time_us + self._offset_us
@@ -515,12 +468,12 @@ class CompanionCore:
         self._last_state_wall = wall
         if self._silent:
             self._silent = False
-            self._report(f"plant state is back at t = {time_s:.3f} s", mavlink.MAV_SEVERITY_INFO)
+            self.gcs.report(f"plant state is back at t = {time_s:.3f} s", mavlink.MAV_SEVERITY_INFO)
 
     def _on_resent_state(self, raws: list[bytes], wall: float) -> None:
         """A re-sent state (lockstep, the answer was lost or late): the same answer again."""
         self._heard_plant(self._answered_us / 1e6, wall)
-        self._log_all(raws)
+        self.flight_log.write_all(raws)
         if self._answer is not None:
             self.resent_answers += 1
             self._send_plant(self._answer)
@@ -530,12 +483,12 @@ class CompanionCore:
         self._heard_plant(state.time_s, wall)
         restarted = self._reset_counter is not None and reset_counter != self._reset_counter
         if restarted or time_us < self._answered_us:
-            self._report(f"the plant restarted (t = {state.time_s:.3f} s, was {self._answered_us / 1e6:.3f} s): "
+            self.gcs.report(f"the plant restarted (t = {state.time_s:.3f} s, was {self._answered_us / 1e6:.3f} s): "
                          "flying on from where the vehicle is", mavlink.MAV_SEVERITY_WARNING)
             self._built_epoch = None
         self._reset_counter = reset_counter
         self._clock_from_plant(time_us)
-        self._log_all(raws)
+        self.flight_log.write_all(raws)
         self.last_state = state
         now = self.now_s
         if self.on_state is not None:
@@ -553,14 +506,14 @@ class CompanionCore:
             if self.controller is not None:
                 self.controller = with_params(self.controller, params)
                 self.gains_changes += 1
-                self._log_messages(params_marker_messages(params))
-                self._preamble_key = None
+                self.flight_log.write_messages(params_marker_messages(params))
+                self.flight_log.forget_preamble()
         thrusts, self._memory, info, progress, flying = control_step(self.controller, self._memory, plan, state)
         self._answer = pack_controls(self.plant_mav, time_us, thrusts, self.airframe, flying)
         self._answered_us = time_us
         self.steps += 1
         self._send_plant(self._answer)
-        self._to_gcs(self.vehicle.observe(state, thrusts, progress, now))
+        self.gcs.broadcast(self.vehicle.observe(state, thrusts, progress, now))
         if self.on_step is not None:
             self.on_step(StepRecord(state, thrusts, info, progress, plan, self.controller))
         if self._now_us - self._last_tick_us >= _TICK_US:
@@ -571,8 +524,8 @@ class CompanionCore:
         self.rebuilds += 1
         # Replay rebuilds the same controller from these: logged after the state that
         # caused the rebuild and before the answer to it.
-        self._write_preamble()
-        self._log_messages(plan_marker_messages(plan, state.position_ned_m))
+        self.flight_log.write_preamble(self._preamble_facts())
+        self.flight_log.write_messages(plan_marker_messages(plan, state.position_ned_m))
         if not plan.armed or plan.kind == PlanKind.IDLE:
             self.controller = self._memory = None
             return
@@ -584,195 +537,25 @@ class CompanionCore:
 
     def _send_plant(self, data: bytes) -> None:
         self._out.append(Send(data, self.plant_address, Link.PLANT))
-        self._log(data)
+        self.flight_log.write(data)
 
-    # --- the log ------------------------------------------------------------------------
-
-    def _log(self, data) -> None:
-        if self.log is not None:
-            self.log.write(data, self._now_us)
-
-    def _log_all(self, raws: list[bytes]) -> None:
-        if self.log is not None:
-            for raw in raws:
-                self.log.write(raw, self._now_us)
-
-    def _log_messages(self, messages) -> None:
-        if self.log is not None:
-            for msg in messages:
-                self.log.write(msg, self._now_us)
-
-    def _write_preamble(self, force: bool = False) -> None:
-        """Airframe, controller, parameters, mission and home into the log, whenever they
-        changed since the last time (hexlink.log_preamble)."""
-        if self.log is None:
-            return
-        vehicle, params = self.vehicle, self._params()
-        mission = getattr(vehicle, "mission", ())  # () for a test double without one, as before
-        home = tuple(getattr(vehicle, "home", (0.0, 0.0, 0.0)))
-        # repr, not ==: NaN mission params never compare equal.
-        key = (None if params is None else params.version, repr(mission), home)
-        if force or key != self._preamble_key:
-            self._preamble_key = key
-            self._log_messages(preamble_messages(self.airframe_name, self.controller_name, params,
-                                                 mission, home, self.control_period_s))
+    def _preamble_facts(self) -> PreambleFacts:
+        vehicle = self.vehicle
+        return PreambleFacts(self.airframe_name, self.controller_name, self._params(),
+                             getattr(vehicle, "mission", ()),  # () for a test double without one
+                             tuple(getattr(vehicle, "home", (0.0, 0.0, 0.0))), self.control_period_s)
 
     def _params(self) -> Params | None:
         # A VehicleProtocol need not have parameters (test doubles); Vehicle always does.
         return getattr(self.vehicle, "params", None)
 
-    # --- ground stations ----------------------------------------------------------------
-
-    def _pack_gcs(self, msg) -> bytes:
-        mav = self.gcs_mav
-        data = msg.pack(mav)
-        mav.seq = (mav.seq + 1) & 0xFF
-        self._log(data)
-        return data
-
-    def _gcs_addresses(self) -> list[Address]:
-        """Every known station's address once, then the push addresses."""
-        seen: list[Address] = []
-        for address in (*self.gcs_peers.values(), *self.gcs_push_to):
-            if address not in seen:
-                seen.append(address)
-        return seen
-
-    def _reply(self, messages: list, sysid: int, address: Address) -> None:
-        """Replies addressed to the sender go to the address it wrote from only (another
-        station has no use for them, and a 1000-item upload would double the traffic);
-        the rest (STATUSTEXT, MISSION_CURRENT, ...) go to every station. Both through the
-        pacer's queues (the module docstring, Priorities)."""
-        if self.gcs_mav is None:
-            return
-        for msg in messages:
-            if getattr(msg, "target_system", 0) == sysid and sysid != 0:
-                self._queue(msg, [address])
-            else:
-                self._queue(msg, self._gcs_addresses())
-
-    def _to_gcs(self, messages: list) -> None:
-        """Urgent: out now to every station, charged to each one's bandwidth."""
-        if not messages or self.gcs_mav is None:
-            return
-        pacer, wall = self._pacer, self._wall
-        for msg in messages:
-            data = self._pack_gcs(msg)
-            for address in self._gcs_addresses():
-                self._out.append(Send(data, address, Link.GCS))
-                pacer.charge(address, len(data), wall)
-
-    def _queue(self, msg, addresses: list[Address]) -> None:
-        """``msg`` into the queue of each of ``addresses`` that has room and is not already
-        waiting for the same answer; packed (and logged) once, and only if it goes anywhere."""
-        pacer, wall = self._pacer, self._wall
-        key = _answer_key(msg)
-        targets = []
-        for address in addresses:
-            if pacer.waiting(address, key):
-                pacer.coalesced()
-            elif pacer.full(address):
-                self._drop(address, msg)
-            else:
-                targets.append(address)
-        if not targets:
-            return
-        data = self._pack_gcs(msg)
-        for address in targets:
-            pacer.enqueue(address, data, wall, key=key, name=msg.get_type(), call=self._call)
-
-    def _drop(self, address: Address, msg) -> None:
-        self.gcs_dropped += 1
-        self._pacer.counters.dropped_by_type[msg.get_type()] += 1
-        wall = self._wall
-        last = self._drops_said.get(address)
-        self._drops_said[address] = wall
-        if last is not None and wall - last < _DROP_QUIET_S:
-            return
-        if len(self._drops_said) > 64:  # spoofed sources must not grow it without end
-            self._drops_said = {address: wall}
-        host, port = address
-        self._report(f"GCS queue to {host}:{port} full: dropping",
-                     mavlink.MAV_SEVERITY_WARNING,
-                     detail=f" answers ({self._pacer.queue_datagrams} datagrams wait at most; "
-                            f"first dropped: {msg.get_type()}; counted, said again after "
-                            f"{_DROP_QUIET_S:g} s without drops)")
-
-    def _release(self, wall: float, limit: int | None, feed_list: bool = True) -> None:
-        """Feed the parameter list in progress into the queues (``feed_list``), and send
-        what the bandwidth allows (at most ``limit`` datagrams)."""
-        if self.gcs_mav is None:
-            return
-        pacer, cursor, params = self._pacer, self._list, self._params()
-        sent = 0
-        while limit is None or sent < limit:
-            if feed_list and cursor.active and params is not None:
-                addresses = self._gcs_addresses()
-                if not addresses:
-                    cursor.remaining = 0  # nobody to send it to
-                else:
-                    room = _LIST_LOW_WATER - max(pacer.pending(a) for a in addresses)
-                    if limit is not None:
-                        room = min(room, limit - sent)  # packed only what may go now
-                    for index in cursor.take(room):
-                        self._queue(params.value_at(index), addresses)
-            released = pacer.release(wall, None if limit is None else limit - sent)
-            if not released:
-                return
-            for data, address, call in released:
-                if call != self._call:
-                    self.gcs_deferred += 1
-                self._out.append(Send(data, address, Link.GCS))
-            sent += len(released)
-            if not (feed_list and cursor.active):
-                return
-
-    def _lists_paced(self, packet: Packet) -> bool:
-        """PARAM_REQUEST_LIST goes to the paced list when there is a GCS link and the
-        request is not our own looped back (the vehicle ignores those)."""
-        mav = self.gcs_mav
-        return mav is not None and (packet.sysid, packet.compid) != (mav.srcSystem, mav.srcComponent)
-
-    def _meter(self, packets: Sequence[Packet], address: Address, wall: float) -> None:
-        """Count the datagram for flood detection (garbage too; not mission transfer items)."""
-        if packets and all(p.msgid in _SOLICITED for p in packets):
-            return
-        started = self._flood.heard(address, wall)
-        if started is not None:
-            self._say_flood(started)
-        if self._flood.flooding(address):
-            self.gcs_flood_messages += 1
-
-    def _say_flood(self, started: FloodStarted) -> None:
-        host, port = started.address
-        more = "; more was sent than read, and waits or is dropped by the OS" if started.backlogged else ""
-        self._report(f"GCS flood from {host}:{port}, {started.rate_hz:.0f} msg/s read",
-                     mavlink.MAV_SEVERITY_WARNING,
-                     detail=f" (answered within the ground-station budget{more}; counted, said once "
-                            "per flood)")
-
-    def _report(self, text: str, severity: int, detail: str = "") -> None:
-        """One line to ``say`` (``text`` then ``detail``) and a STATUSTEXT (``text``) to
-        the ground stations."""
-        self.say(f"hexlink companion: {text}{detail}")
-        if self.gcs_mav is not None:
-            self._to_gcs([self.gcs_mav.statustext_encode(severity, text.encode()[:50])])
-
     # --- timers -------------------------------------------------------------------------
 
     def _tick(self) -> None:
         self._last_tick_us = self._now_us
-        self._to_gcs(self.vehicle.tick(self.now_s))
+        self.gcs.broadcast(self.vehicle.tick(self.now_s))
 
     def _flush(self) -> list[Send]:
-        out, self._out = self._out, []
+        out = self._out[:]  # the list itself is shared with the ground-station side
+        self._out.clear()
         return out
-
-
-def _answer_key(msg) -> tuple:
-    """What makes two answers the same (type and every field), hashable."""
-    values = []
-    for name in msg.get_fieldnames():
-        value = getattr(msg, name)
-        values.append(tuple(value) if isinstance(value, list) else value)
-    return (msg.get_type(), *values)
