@@ -10,7 +10,6 @@ import os
 import queue
 import re
 import signal
-import socket
 import struct
 import subprocess
 import threading
@@ -19,7 +18,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hexlink.link import UdpEndpoint, mavlink
+from hexlink.link import (
+    UdpEndpoint,
+    free_udp_port,  # the tests import it from here
+    mavlink,
+)
 from hexlink.scripts import console_command
 from hexlink.state import VehicleState
 
@@ -42,13 +45,6 @@ __all__ = [
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 _F32 = struct.Struct("<f")
-
-
-def free_udp_port() -> int:
-    """A UDP port nobody on 127.0.0.1 holds right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 # The installed console scripts: they import the installed build, compiled or not, as the
