@@ -120,9 +120,12 @@ def test_sitl_count_starts_k_pairs_with_consecutive_ports_and_ids():
         for k in range(3):
             with Probe(("127.0.0.1", base + k)) as probe:
                 _heartbeat_from(probe, 3 + k, 30.0)
-        lines = [line for line in fleet.stderr if "ground stations on" in line]
+        # Each pair's companion says which instance and system id it is; a heartbeat can
+        # arrive before that line has been read from the pipe, so wait for each line.
+        lines = [fleet.wait_line(rf"instance {k} \(system .*ground stations on", 30.0) for k in (2, 3, 4)]
     assert sorted(re.search(r"instance (\d+) \(system (\d+)\)", line).groups() for line in lines) == [
         ("2", "3"), ("3", "4"), ("4", "5")]
+    assert sum("ground stations on" in line for line in fleet.stderr) == 3
 
 
 def test_sitl_count_flies_a_mission_on_each_pair_and_prints_each_real_time_factor():
