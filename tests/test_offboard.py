@@ -435,6 +435,23 @@ def test_orbit_is_a_polygon_about_the_point_at_the_radius():
     assert rig.result(global_cmd(mavlink2.MAV_CMD_DO_ORBIT, 0.0, 0.0, 10.0, 0.2, 2.0, 0.0, 1.0)) == DENIED
 
 
+def test_hold_during_an_orbit_ends_it_where_the_vehicle_is():
+    """MAVSDK's hold() is DO_SET_MODE AUTO.LOITER: on PX4 it leaves ORBIT (a mode of its own)
+    and holds; here the orbit is flown in AUTO.LOITER, and the same request must stop it."""
+    from test_vehicle import LOITER, mode_cmd
+
+    rig = in_air_armed()
+    orbit = global_cmd(mavlink2.MAV_CMD_DO_ORBIT, 6.0, 0.0, 10.0, 5.0, 2.0, 0.0, 1.0)
+    assert rig.result(orbit) == ACCEPTED and len(rig.v.plan.waypoints) > 24
+    assert rig.result(mode_cmd(LOITER)) == ACCEPTED
+    assert rig.v.mode == Mode.LOITER and rig.v.plan.kind == PlanKind.HOLD
+    (hold,) = rig.v.plan.waypoints
+    assert hold.position_ned_m == pytest.approx((0.0, 0.0, -10.0))  # AIR's position, not the circle
+    epoch = rig.v.plan.epoch
+    assert rig.result(mode_cmd(LOITER)) == ACCEPTED  # holding already: nothing changes
+    assert rig.v.plan.epoch == epoch
+
+
 # -- properties: never raises, never wedges, never flies a NaN -------------------------------
 
 _floats = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=32),

@@ -16,7 +16,10 @@ Rules (the package docstring has them all):
   Disarming in the air is DENIED. :data:`FORCE_MAGIC` forces either; a forced arm in
   AUTO.MISSION without a flyable mission holds instead.
 - Takeoff, land and return need the vehicle armed and a valid state.
-- A mode already in force is accepted and changes nothing (retries, repeats).
+- A mode already in force is accepted and changes nothing (retries, repeats), with one
+  exception: AUTO.LOITER asked for during an orbit ends the orbit and holds where the
+  vehicle is (:attr:`Commander.orbiting`; PX4 flies its orbit in a mode of its own, which a
+  switch to AUTO.LOITER leaves; hexlink flies it in AUTO.LOITER).
 - OFFBOARD is DENIED unless setpoints stream (:attr:`Commander.offboard_problem`, which
   :mod:`hexlink.vehicle.guided` sets: :mod:`hexlink.vehicle.offboard` has the rule).
 """
@@ -97,6 +100,8 @@ class Commander:
         """Why OFFBOARD would be refused now (a sentence), or None."""
         self.preflight: Callable[[], str | None] = _no_problem
         """Why the estimate forbids arming, one sentence, or None (the facade sets it)."""
+        self.orbiting: Callable[[], bool] = lambda: False
+        """Whether a DO_ORBIT is being flown (:mod:`hexlink.vehicle.guided` sets it)."""
 
     @property
     def armed(self) -> bool:
@@ -182,6 +187,8 @@ class Commander:
 
     def set_mode(self, mode: str) -> Outcome:
         if mode == self._mode:
+            if mode == Mode.LOITER and self.orbiting():
+                self._fly()  # MAVSDK's hold() during do_orbit: stop and hold, as PX4 leaves ORBIT
             return Outcome(_ACCEPTED)  # idempotent: retries and repeats change nothing
         if mode == Mode.MISSION:
             if self._navigator.mission_problem is not None:

@@ -42,7 +42,8 @@ Rules
   its vertices; each side turns the velocity by no more than the path loop's corner limit
   allows at that speed, so the polygon is flown without braking at its corners. In
   AUTO.LOITER (PX4 has a mode ORBIT; hexlink reports AUTO.LOITER), holding at the last
-  vertex when done.
+  vertex when done. AUTO.LOITER asked for again (MAVSDK's ``hold()``) ends the orbit where
+  the vehicle is, as leaving PX4's ORBIT for AUTO.LOITER does.
 """
 
 from __future__ import annotations
@@ -136,6 +137,7 @@ class Guided:
         self._steered: tuple[str, Any] | None = None  # ("reposition" | "orbit", its arguments)
         self._steered_epoch = -1  # the plan epoch that flies it
         commander.offboard_problem = self._switch_problem
+        commander.orbiting = self._orbiting
         navigator.offboard_target = self._target
 
     # -- OFFBOARD ------------------------------------------------------------------------
@@ -299,6 +301,10 @@ class Guided:
         else:
             self._navigator.mission_speed_mps = new  # for the mission, when it flies
         return Outcome(_ACCEPTED)
+
+    def _orbiting(self) -> bool:
+        """Whether the plan flown is the orbit last commanded."""
+        return self._steered is not None and self._steered[0] == "orbit" and self._steering()
 
     def _steering(self) -> bool:
         """Whether the plan flown is still the reposition or orbit last commanded."""
