@@ -120,6 +120,55 @@ def test_loss_failsafe_after_com_of_loss_t_takes_com_obl_rc_act(code, mode):
     assert sum("Offboard setpoints lost for 1 s" in t for t in texts(out)) == 1
 
 
+class _TwoClocks:
+    """The pair's two clocks, fed in: sim time runs ``factor`` times the ground-station
+    (wall) clock, as at ``--speed F`` or in lockstep; messages cross pymavlink's codec."""
+
+    def __init__(self, factor: float, wall_s: float):
+        from udp_vehicle_server import Wire
+
+        self.v, self.wire, self.factor = Vehicle("planar-hex"), Wire(), factor
+        self.wall = wall_s  # the pair has been up that long
+        self.v.observe(AIR, [9.8] * 6, None, self.sim, gcs_s=self.wall)
+        assert self.send(cmd(ARM, 1)) == [ACCEPTED]
+
+    @property
+    def sim(self) -> float:
+        return self.wall * self.factor
+
+    def send(self, msg) -> list[int]:
+        self.wall += 0.01
+        replies = self.wire.to_gcs(self.v.handle(self.wire.to_vehicle(msg), self.sim, gcs_s=self.wall))
+        return [m.result for m in of_type(replies, "COMMAND_ACK")]
+
+    def wait(self, wall_s: float, stream_hz: float = 0.0) -> None:
+        """``wall_s`` of wall time in 20 ms ticks, streaming setpoints at ``stream_hz`` (wall)."""
+        end, next_setpoint = self.wall + wall_s, self.wall
+        while self.wall < end - 1e-9:
+            self.wall += 0.02
+            self.v.observe(AIR, [9.8] * 6, None, self.sim, gcs_s=self.wall)
+            self.v.tick(self.sim, gcs_s=self.wall)
+            if stream_hz and self.wall >= next_setpoint:
+                next_setpoint += 1.0 / stream_hz
+                self.send(local_ned(0.0, 0.0, -10.0))
+
+
+@pytest.mark.parametrize("factor", [5.0, 0.3])
+def test_the_stream_is_timed_on_the_ground_station_clock(factor):
+    """At --speed 5 (sim ahead of the wall clock) COM_OF_LOSS_T of a station's silence is a
+    loss; in a pair slower than real time (sim behind) a 20 Hz stream is never lost and
+    always switches: the stream is the station's, timed by its clock (README, "Time")."""
+    rig = _TwoClocks(factor, wall_s=20.0)
+    rig.wait(2.0, stream_hz=20.0)
+    assert rig.send(offboard_cmd()) == [ACCEPTED]
+    rig.wait(3.0, stream_hz=20.0)
+    assert rig.v.mode == Mode.OFFBOARD  # streaming: never lost, whatever the sim time did
+    rig.wait(0.9)
+    assert rig.v.mode == Mode.OFFBOARD  # 0.9 s of the station's silence: under COM_OF_LOSS_T
+    rig.wait(0.3)
+    assert rig.v.mode == Mode.RTL
+
+
 def test_loss_action_codes_follow_px4_without_manual_control():
     assert [loss_mode(c) for c in range(8)] == ["return"] * 4 + ["land", "hold", "disarm", "disarm"]
     assert loss_mode(math.nan) == "return"

@@ -154,7 +154,7 @@ class Vehicle(RunnerCommands):
                                   motors if motors is not None else motor_range_of(airframe_kind))
         self._guided = Guided(Offboard(airframe_kind == "omni-hex", system_id, component_id, self._outbox),
                               self.params, self._navigator, self._commander, self._watch, self._land,
-                              self._reporter, self._outbox)
+                              self._reporter, self._outbox, gcs_clock=lambda: self._gcs_s)
         self._commands = CommandHandler(system_id, component_id, self._commander,
                                         self._navigator, self._reporter, self.params,
                                         self._outbox, self._guided)

@@ -10,7 +10,10 @@ position targets reported); the command handler calls :meth:`reposition`,
 
 Rules
 -----
-- OFFBOARD (:mod:`hexlink.vehicle.offboard`): the switch needs the stream; in OFFBOARD the
+- OFFBOARD (:mod:`hexlink.vehicle.offboard`): the switch needs the stream, whose age (at
+  the switch and for the loss failsafe) is timed on the ground-station clock, as the
+  station times its own stream (README, "Time"); the setpoints' kinematics are on sim
+  time. In OFFBOARD the
   plan is one waypoint at the carrot, moved (a new OFFBOARD epoch, which the runner
   retargets) when the carrot moved :data:`~hexlink.vehicle.offboard.MOVE_M`; a stream
   silent for COM_OF_LOSS_T is the loss failsafe (COM_OBL_RC_ACT; a disarmed vehicle just
@@ -49,6 +52,7 @@ Rules
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -121,11 +125,14 @@ class Guided:
     offboard : Offboard
     params, navigator, commander, watch, land, reporter, outbox
         The vehicle's parts this one reads and drives.
+    gcs_clock : the ground-station clock of the call in progress (s); sim time if None.
     """
 
     def __init__(self, offboard: Offboard, params: Params, navigator: Navigator, commander: Commander,
-                 watch: StateWatch, land: LandDetector, reporter: Reporter, outbox: Outbox) -> None:
+                 watch: StateWatch, land: LandDetector, reporter: Reporter, outbox: Outbox,
+                 gcs_clock: Callable[[], float] | None = None) -> None:
         self.offboard = offboard
+        self._gcs_clock: Callable[[], float] = gcs_clock if gcs_clock is not None else (lambda: reporter.now_s)
         self._params = params
         self._navigator = navigator
         self._commander = commander
@@ -148,7 +155,7 @@ class Guided:
         if not in_offboard:
             self.offboard.hold_here()  # flown from the vehicle once OFFBOARD is entered
         if self.offboard.on_message(msg, now_s, self._watch.state, self._watch.position_ned_m,
-                                    self._navigator.home) and in_offboard:
+                                    self._navigator.home, stream_s=self._gcs_clock()) and in_offboard:
             self.follow(now_s)
 
     def follow(self, now_s: float) -> None:
@@ -161,7 +168,8 @@ class Guided:
             self._navigator.fly_offboard(plan.armed, target)
 
     def tick(self, now_s: float) -> None:
-        """Offboard loss and the position targets reported (while in OFFBOARD)."""
+        """Offboard loss and the position targets reported (while in OFFBOARD); ``now_s`` is
+        the ground-station clock."""
         commander = self._commander
         if commander.mode != Mode.OFFBOARD:
             return
@@ -172,7 +180,7 @@ class Guided:
                                                   self._watch.position_ned_m, self._navigator.home))
 
     def _switch_problem(self) -> str | None:
-        return self.offboard.switch_problem(self._reporter.now_s, self._params.offboard_loss_timeout_s)
+        return self.offboard.switch_problem(self._gcs_clock(), self._params.offboard_loss_timeout_s)
 
     def _target(self) -> Waypoint | None:
         return self.offboard.target(self._reporter.now_s, self._watch.position_ned_m)
