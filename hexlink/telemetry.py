@@ -47,6 +47,7 @@ __all__ = [
     "extended_sys_state",
     "flight_sw_version",
     "global_position_int",
+    "gps_global_origin",
     "heartbeat",
     "home_position",
     "local_position_ned",
@@ -79,6 +80,7 @@ MSG_BATTERY_STATUS = mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS
 MSG_PROTOCOL_VERSION = 300
 MSG_AVAILABLE_MODES = 435
 MSG_CURRENT_MODE = 436
+MSG_GPS_GLOBAL_ORIGIN = mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN
 
 DEFAULT_RATES_HZ: Mapping[int, float] = {
     MSG_HEARTBEAT: 1.0,
@@ -262,6 +264,15 @@ def home_position(home: tuple[float, float, float], time_usec: int) -> mavlink2.
         _clamp_int(alt * 1000.0, _INT32_MAX), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
         0.0, 0.0, 0.0, time_usec,
     )
+
+
+def gps_global_origin(home: tuple[float, float, float], time_usec: int) -> mavlink2.MAVLink_message:
+    """GPS_GLOBAL_ORIGIN: degE7 and mm AMSL. The local frame's origin is home (HOME_POSITION's
+    x = y = z = 0), where PX4 SITL's EKF origin is too (MAVSDK's ``get_gps_global_origin``)."""
+    lat, lon, alt = home
+    return mavlink2.MAVLink_gps_global_origin_message(
+        _clamp_int(lat * 1e7, _INT32_MAX), _clamp_int(lon * 1e7, _INT32_MAX),
+        _clamp_int(alt * 1000.0, _INT32_MAX), time_usec)
 
 
 def actuator_output_status(outputs: Sequence[float], time_usec: int) -> mavlink2.MAVLink_message:

@@ -150,6 +150,18 @@ def test_protocol_version_answers_its_command_and_request_message(served, protoc
         assert msg.spec_version_hash == [0] * 8 and msg.library_version_hash == [0] * 8
 
 
+def test_gps_global_origin_is_served_on_request_as_home(served):
+    """MAVSDK's get_gps_global_origin() is REQUEST_MESSAGE 49 (it timed out before): the local
+    origin, which is home, in degE7 and mm AMSL; never streamed unasked."""
+    _, peer = served
+    result, after = peer.ask(REQUEST, mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN)
+    assert result == ACCEPTED
+    msg = peer.wait_for(lambda m: m.get_type() == "GPS_GLOBAL_ORIGIN", "GPS_GLOBAL_ORIGIN", start=after)
+    lat, lon, alt = DEFAULT_HOME
+    assert (msg.latitude, msg.longitude, msg.altitude) == (round(lat * 1e7), round(lon * 1e7), round(alt * 1000))
+    assert [m for m in peer.seen[:after] if m.get_type() == "GPS_GLOBAL_ORIGIN"] == []
+
+
 def test_protocol_version_crc_extra_is_mavlinks():
     # MAVLink's CRC extra: the message name and each field's type and name (and array
     # length), in wire order, through X.25; cross-checked on PING, whose value pymavlink has.

@@ -7,8 +7,8 @@ facade's snapshot of the vehicle, which it asks for when it needs one. It keeps 
 clock (``time_boot_ms`` counts from the first call the vehicle got), the last thrusts
 commanded (reported as PX4's normalised motor outputs and PWM, :mod:`hexlink.motor_outputs`),
 the stream scheduler (rates as SET_MESSAGE_INTERVAL left them) and what each on-change
-message said when it last went out. AUTOPILOT_VERSION, PROTOCOL_VERSION and AVAILABLE_MODES
-are served on request only.
+message said when it last went out. AUTOPILOT_VERSION, PROTOCOL_VERSION, AVAILABLE_MODES and
+GPS_GLOBAL_ORIGIN are served on request only.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ __all__ = ["AUTOPILOT_VERSION", "ON_REQUEST", "Reporter", "Status", "landed_stat
 
 AUTOPILOT_VERSION = mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION
 ON_REQUEST = frozenset({AUTOPILOT_VERSION, telemetry.MSG_PROTOCOL_VERSION,
-                        telemetry.MSG_AVAILABLE_MODES})
+                        telemetry.MSG_AVAILABLE_MODES, telemetry.MSG_GPS_GLOBAL_ORIGIN})
 """Served on request only, never streamed."""
 
 
@@ -217,6 +217,8 @@ class Reporter:
             return telemetry.autopilot_version(self._system_id)
         if msg_id == telemetry.MSG_PROTOCOL_VERSION:
             return telemetry.protocol_version()
+        if msg_id == telemetry.MSG_GPS_GLOBAL_ORIGIN:
+            return telemetry.gps_global_origin(status.home, self._boot_ms() * 1000)
         if navigation is not None and msg_id in NAVIGATION_RATES_HZ:
             return navigation.build(msg_id, self._boot_ms() * 1000)
         state = status.state
