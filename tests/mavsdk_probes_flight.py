@@ -264,17 +264,23 @@ async def follow_config(s) -> str:
     return await answer(_follow_me(s).set_config(Config(4.0, 5.0, 0.1, Config.FollowAltitudeMode.CONSTANT, 3.0, 180.0)))
 
 
-@probe("FollowMe", "set_target_location(); start()", does="AUTO.FOLLOW_TARGET behind a target 10 m north",
+@probe("FollowMe", "start(); set_target_location()", does="AUTO.FOLLOW_TARGET, then FOLLOW_TARGET at 1 Hz: "
+       "the vehicle 5 m from a target 8 m north (MAVSDK's example order: a target before start is NOT_ACTIVE)",
        pending=_MANUAL, timeout_s=30.0)
 async def follow_start(s) -> str:
     from mavsdk.plugins.follow_me.follow_me import TargetLocation
 
     follow = _follow_me(s)
-    lat, lon, alt = s.global_point(10.0, 3.0, 0.0)
-    await follow.set_target_location(TargetLocation(lat, lon, alt, 0.0, 0.0, 0.0))
     result = await answer(follow.start())
     await until("FOLLOW_ME", 5.0, lambda: s.mode_is("FOLLOW_ME"))
-    await until("5 m from the target", 20.0, lambda: s.horizontally_near(5.0, 3.0, 0.5))
+    lat, lon, alt = s.global_point(8.0, 3.0, 0.0)
+    await follow.set_target_location(TargetLocation(lat, lon, alt, 0.0, 0.0, 0.0))
+
+    async def following() -> bool:
+        p, _ = await s.ned()
+        return abs(math.hypot(p.north_m - 8.0, p.east_m - 3.0) - 5.0) < 0.5 and await s.speed() < 0.2
+
+    await until("5 m from the target, still", 20.0, following)
     return result
 
 
