@@ -326,8 +326,8 @@ def _failure(unit: str, kind: str, instance: int):
     return run
 
 
-probe("Failure", "inject(SYSTEM_MOTOR, OFF, 6)", does="rotor 6 stops (SYS_FAILURE_EN = 1, hexlink's default)",
-      px4="DISABLED with PX4's default SYS_FAILURE_EN = 0; SUCCESS once it is 1")(_failure("SYSTEM_MOTOR", "OFF", 6))
+probe("Failure", "inject(SYSTEM_MOTOR, OFF, 6)", does="rotor 6 stops, with SYS_FAILURE_EN = 1 (hexlink's default; "
+      "PX4's is 0, for which MAVSDK answers DISABLED on both)")(_failure("SYSTEM_MOTOR", "OFF", 6))
 probe("Failure", "inject(SYSTEM_MOTOR, OK, 6)", does="rotor 6 restored",
       case="restore")(_failure("SYSTEM_MOTOR", "OK", 6))
 probe("Failure", "inject(SENSOR_GPS, OFF, 0)", "UNSUPPORTED", does="hexlink fails rotors only", case="gps",
