@@ -120,6 +120,55 @@ def test_loss_failsafe_after_com_of_loss_t_takes_com_obl_rc_act(code, mode):
     assert sum("Offboard setpoints lost for 1 s" in t for t in texts(out)) == 1
 
 
+class _TwoClocks:
+    """The pair's two clocks, fed in: sim time runs ``factor`` times the ground-station
+    (wall) clock, as at ``--speed F`` or in lockstep; messages cross pymavlink's codec."""
+
+    def __init__(self, factor: float, wall_s: float):
+        from udp_vehicle_server import Wire
+
+        self.v, self.wire, self.factor = Vehicle("planar-hex"), Wire(), factor
+        self.wall = wall_s  # the pair has been up that long
+        self.v.observe(AIR, [9.8] * 6, None, self.sim, gcs_s=self.wall)
+        assert self.send(cmd(ARM, 1)) == [ACCEPTED]
+
+    @property
+    def sim(self) -> float:
+        return self.wall * self.factor
+
+    def send(self, msg) -> list[int]:
+        self.wall += 0.01
+        replies = self.wire.to_gcs(self.v.handle(self.wire.to_vehicle(msg), self.sim, gcs_s=self.wall))
+        return [m.result for m in of_type(replies, "COMMAND_ACK")]
+
+    def wait(self, wall_s: float, stream_hz: float = 0.0) -> None:
+        """``wall_s`` of wall time in 20 ms ticks, streaming setpoints at ``stream_hz`` (wall)."""
+        end, next_setpoint = self.wall + wall_s, self.wall
+        while self.wall < end - 1e-9:
+            self.wall += 0.02
+            self.v.observe(AIR, [9.8] * 6, None, self.sim, gcs_s=self.wall)
+            self.v.tick(self.sim, gcs_s=self.wall)
+            if stream_hz and self.wall >= next_setpoint:
+                next_setpoint += 1.0 / stream_hz
+                self.send(local_ned(0.0, 0.0, -10.0))
+
+
+@pytest.mark.parametrize("factor", [5.0, 0.3])
+def test_the_stream_is_timed_on_the_ground_station_clock(factor):
+    """At --speed 5 (sim ahead of the wall clock) COM_OF_LOSS_T of a station's silence is a
+    loss; in a pair slower than real time (sim behind) a 20 Hz stream is never lost and
+    always switches: the stream is the station's, timed by its clock (README, "Time")."""
+    rig = _TwoClocks(factor, wall_s=20.0)
+    rig.wait(2.0, stream_hz=20.0)
+    assert rig.send(offboard_cmd()) == [ACCEPTED]
+    rig.wait(3.0, stream_hz=20.0)
+    assert rig.v.mode == Mode.OFFBOARD  # streaming: never lost, whatever the sim time did
+    rig.wait(0.9)
+    assert rig.v.mode == Mode.OFFBOARD  # 0.9 s of the station's silence: under COM_OF_LOSS_T
+    rig.wait(0.3)
+    assert rig.v.mode == Mode.RTL
+
+
 def test_loss_action_codes_follow_px4_without_manual_control():
     assert [loss_mode(c) for c in range(8)] == ["return"] * 4 + ["land", "hold", "disarm", "disarm"]
     assert loss_mode(math.nan) == "return"
@@ -433,6 +482,23 @@ def test_orbit_is_a_polygon_about_the_point_at_the_radius():
     assert math.remainder(w.yaw_rad - math.atan2(-w.position_ned_m[1], -w.position_ned_m[0]), 2 * math.pi) \
         == pytest.approx(0.0, abs=1e-9)
     assert rig.result(global_cmd(mavlink2.MAV_CMD_DO_ORBIT, 0.0, 0.0, 10.0, 0.2, 2.0, 0.0, 1.0)) == DENIED
+
+
+def test_hold_during_an_orbit_ends_it_where_the_vehicle_is():
+    """MAVSDK's hold() is DO_SET_MODE AUTO.LOITER: on PX4 it leaves ORBIT (a mode of its own)
+    and holds; here the orbit is flown in AUTO.LOITER, and the same request must stop it."""
+    from test_vehicle import LOITER, mode_cmd
+
+    rig = in_air_armed()
+    orbit = global_cmd(mavlink2.MAV_CMD_DO_ORBIT, 6.0, 0.0, 10.0, 5.0, 2.0, 0.0, 1.0)
+    assert rig.result(orbit) == ACCEPTED and len(rig.v.plan.waypoints) > 24
+    assert rig.result(mode_cmd(LOITER)) == ACCEPTED
+    assert rig.v.mode == Mode.LOITER and rig.v.plan.kind == PlanKind.HOLD
+    (hold,) = rig.v.plan.waypoints
+    assert hold.position_ned_m == pytest.approx((0.0, 0.0, -10.0))  # AIR's position, not the circle
+    epoch = rig.v.plan.epoch
+    assert rig.result(mode_cmd(LOITER)) == ACCEPTED  # holding already: nothing changes
+    assert rig.v.plan.epoch == epoch
 
 
 # -- properties: never raises, never wedges, never flies a NaN -------------------------------
