@@ -267,8 +267,11 @@ def _float32_range(v: object) -> object:
 
 
 def _time_us(t_s: float) -> int:
+    """``t_s`` in whole microseconds within uint64 (0 for a time that is not a positive number)."""
     if not math.isfinite(t_s) or t_s <= 0.0:
         return 0
+    if t_s >= _UINT64_MAX / 1e6:  # t_s * 1e6 may overflow to inf: the uint64's last microsecond
+        return _UINT64_MAX
     return min(round(t_s * 1e6), _UINT64_MAX)
 
 

@@ -18,7 +18,9 @@ from sim.closed_loop import RunConfig, RunStatus, fly_planar
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 PAPER = [f"seed000_test{n}.plan" for n in range(1, 6)]
 OURS = ["climb_descent.plan", "sharp_corners.plan", "heading_wrap.plan", "south_west.plan", "east_north.plan"]
-NOISE_SEEDS = range(10)
+# Ten seeded runs, as the paper's test 5; three in every run, the other seven behind `slow`
+# (the README's test 5 figures come from all ten).
+NOISE_SEEDS = [*range(3), *(pytest.param(seed, marks=pytest.mark.slow) for seed in range(3, 10))]
 
 
 @cache

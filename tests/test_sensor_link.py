@@ -10,7 +10,7 @@ import math
 import struct
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as apm
 
@@ -225,6 +225,9 @@ big = st.floats(allow_nan=True, allow_infinity=True)
 
 
 @settings(max_examples=200, deadline=None)
+# A time whose microseconds overflow a float (found by this property once).
+@example(t=1.8e302, accel=(0.0,) * 3, gyro=(0.0,) * 3, mag=(0.0,) * 3, altitude=0.0, lat=0.0, lon=0.0, alt=0.0,
+         velocity=(0.0,) * 3, eph=0.0, fix_type=0)
 @given(t=big, accel=st.tuples(big, big, big), gyro=st.tuples(big, big, big), mag=st.tuples(big, big, big),
        altitude=big, lat=big, lon=big, alt=big, velocity=st.tuples(big, big, big), eph=big, fix_type=st.integers(-5, 300))
 def test_packers_take_anything(t, accel, gyro, mag, altitude, lat, lon, alt, velocity, eph, fix_type):

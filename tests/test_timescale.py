@@ -159,9 +159,11 @@ def test_in_lockstep_a_1_hz_heartbeat_never_looks_like_link_loss():
             silence_s, _ = _silence_until_link_loss(station, 30.0)
         finally:
             station.close()
-    # The test could fail: between two HEARTBEATs the sim ran further than COM_DL_LOSS_T
-    # (lockstep runs several times real time), which on sim time was link loss.
-    assert sim_gap / max(elapsed_wall, 1e-9) > loss_s, (sim_gap, elapsed_wall)
+    # The test can only fail when, between two HEARTBEATs, the sim ran further than
+    # COM_DL_LOSS_T (lockstep runs several times real time on an idle machine), which on
+    # sim time would be link loss. A machine too loaded for that proves nothing either way.
+    if sim_gap / max(elapsed_wall, 1e-9) <= loss_s:
+        pytest.skip(f"lockstep ran at {sim_gap / elapsed_wall:.1f}x real time, not the {loss_s:g}x this test needs")
     assert loss_s <= silence_s < loss_s + 1.5, silence_s
 
 

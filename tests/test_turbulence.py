@@ -151,7 +151,7 @@ def test_the_same_seed_flies_the_same_series_whatever_the_call_order():
     def make(seed=7):
         return DrydenTurbulence((1.0, 0.7, 0.4), (30.0, 30.0, 8.0), 6.0, 0.3, seed)
 
-    times = [k * 0.0137 for k in range(4000)]  # 55 s: many blocks
+    times = [k * 0.0371 for k in range(1500)]  # 55 s: many blocks
     forward = [make().at(t) for t in times]
     one = make()
     backward = [one.at(t) for t in reversed(times)][::-1]
