@@ -3,10 +3,8 @@ PX4's "[cal]" texts, sans-IO, with a pymavlink peer over UDP, and MAVSDK's Calib
 
 from __future__ import annotations
 
-import asyncio
 import math
 
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink2
@@ -132,33 +130,3 @@ def test_pymavlink_peer_calibrates_the_gyro_over_udp():
             assert ack.result == mavlink2.MAV_RESULT_ACCEPTED
             probe.wait_for(lambda m: m.get_type() == "STATUSTEXT" and m.text == "[cal] calibration done: gyro",
                            20.0, "[cal] calibration done: gyro")
-
-
-def test_mavsdk_calibrates_gyro_and_level_horizon():
-    pytest.importorskip("mavsdk", reason="MAVSDK (pip install mavsdk>=4) is not installed")
-    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
-    from mavsdk.asyncio.plugins.calibration import CalibrationAsync
-    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
-
-    async def session(port: int) -> list[float]:
-        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-        async with Mavsdk(config) as sdk:
-            await sdk.add_any_connection(f"udpout://127.0.0.1:{port}")
-            drone = await sdk.first_autopilot(timeout_s=10.0)
-            assert drone is not None
-            telemetry = TelemetryAsync(drone)
-            while not (await telemetry.health()).is_armable:  # a valid state first
-                await asyncio.sleep(0.1)
-            calibration = CalibrationAsync(drone)
-            seen = []
-            for run in (calibration.calibrate_gyro, calibration.calibrate_level_horizon):
-                async for _result, progress in run():
-                    if progress.has_progress:
-                        seen.append(progress.progress)
-            return seen
-
-    port = free_udp_port()
-    with Process(hexlink_command("sitl", "--speed", "5", "--gcs-port", str(port))) as sitl:
-        sitl.wait_line(r"ground stations on", 30.0)
-        seen = asyncio.run(asyncio.wait_for(session(port), 60.0))
-    assert seen and max(seen) == pytest.approx(1.0)

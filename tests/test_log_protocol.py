@@ -4,12 +4,10 @@ MAVSDK's LogFiles plugin against the pair."""
 
 from __future__ import annotations
 
-import asyncio
 import os
 import time
 from pathlib import Path
 
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink2
@@ -172,42 +170,3 @@ def test_pair_serves_its_logs_to_a_pymavlink_peer(tmp_path: Path):
                                      "every LOG_DATA of the old log")
                 got[msg.ofs] = bytes(msg.data[:msg.count])
             assert b"".join(got[k] for k in sorted(got)) == content
-
-
-def test_mavsdk_log_files_lists_and_downloads(tmp_path: Path):
-    pytest.importorskip("mavsdk", reason="MAVSDK (pip install mavsdk>=4) is not installed")
-    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
-    from mavsdk.asyncio.plugins.log_files import LogFilesAsync
-
-    old = tmp_path / "earlier.tlog"
-    content = os.urandom(50_000)  # more than one of MAVSDK's chunks
-    old.write_bytes(content)
-    os.utime(old, (1_600_000_000, 1_600_000_000))
-    out = tmp_path / "downloaded.bin"
-
-    async def session(port: int):
-        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-        async with Mavsdk(config) as sdk:
-            await sdk.add_any_connection(f"udpout://127.0.0.1:{port}")
-            drone = await sdk.first_autopilot(timeout_s=10.0)
-            assert drone is not None
-            logs = LogFilesAsync(drone)
-            entries = await asyncio.wait_for(logs.get_entries(), 20.0)
-
-            async def download() -> float:
-                progress = 0.0
-                async for _result, step in logs.download_log_file(entries[0], str(out)):
-                    progress = step.progress
-                return progress
-
-            assert await asyncio.wait_for(download(), 60.0) == pytest.approx(1.0)
-            return entries
-
-    port = free_udp_port()
-    with Process(hexlink_command("sitl", "--speed", "5", "--gcs-port", str(port), "--log",
-                                 str(tmp_path / "now.tlog"))) as sitl:
-        sitl.wait_line(r"ground stations on", 30.0)
-        entries = asyncio.run(asyncio.wait_for(session(port), 90.0))
-    assert len(entries) == 2 and entries[0].size_bytes == len(content)
-    assert entries[0].date == "2020-09-13T12:26:40Z"
-    assert out.read_bytes() == content

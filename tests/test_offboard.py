@@ -7,7 +7,7 @@ Protocol rules run over a real pymavlink peer on UDP (tests/udp_vehicle_server.p
 timing edges and decoding run sans-IO with the time fed in (tests/test_vehicle.py's Rig,
 every message through pymavlink's packer and parser); closed-loop flights run the real
 plant, companion core and vehicle in one process (tests/offboard_rig.py). MAVSDK's own
-plugins are in tests/test_mavsdk_guided.py.
+plugins are probes of tests/mavsdk_plugins.py (run by tests/test_mavsdk_plugins.py).
 """
 
 from __future__ import annotations
