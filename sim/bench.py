@@ -154,7 +154,9 @@ def omni_benchmarks(quick: bool = False) -> dict:
 
 def sitl_benchmarks(quick: bool = False) -> dict:
     """The lockstep SITL pair: two processes, real UDP on 127.0.0.1, 250 Hz control, seed
-    000 test 4's route with the path controller (quick: its first 10 s of sim time)."""
+    000 test 4's route with the path controller (quick: its first 10 s of sim time), flying
+    on the plant's truth, and again with the plant's default sensors and the companion
+    flying on its filter's estimate (``--sensors default --state estimate``, issue 13)."""
     from hexlink.mission.items import (
         MAV_CMD_NAV_WAYPOINT,
         MAV_FRAME_LOCAL_NED,
@@ -166,9 +168,15 @@ def sitl_benchmarks(quick: bool = False) -> dict:
 
     items = tuple(MissionItem(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_LOCAL_NED, n, e, -h, param4=math.degrees(yaw))
                   for n, e, h, yaw in _TEST4)
-    run = fly_sitl(Mission(items, (47.397742, 8.545594, 488.0)), PlanarHexParams(), "planar-hex", "path",
-                   SitlOptions(lockstep=True, gcs_port=0), config=RunConfig(max_time_s=10.0 if quick else None))
-    return {"sitl_lockstep_realtime_factor": round(run.result.realtime_factor, 1)}
+    mission = Mission(items, (47.397742, 8.545594, 488.0))
+    config = RunConfig(max_time_s=10.0 if quick else None)
+    truth = fly_sitl(mission, PlanarHexParams(), "planar-hex", "path", SitlOptions(lockstep=True, gcs_port=0),
+                     config=config)
+    sensors = fly_sitl(mission, PlanarHexParams(), "planar-hex", "path",
+                       SitlOptions(lockstep=True, gcs_port=0, sensors="default", state_source="estimate"),
+                       config=config)
+    return {"sitl_lockstep_realtime_factor": round(truth.result.realtime_factor, 1),
+            "sitl_lockstep_sensors_realtime_factor": round(sensors.result.realtime_factor, 1)}
 
 
 def mission_upload_benchmarks(quick: bool = False) -> dict:
