@@ -36,6 +36,7 @@ from typing import NamedTuple
 
 from hexlink.airframe import Airframe
 from hexlink.failures import FAILURE_TYPE_NAMES, MOTOR_FAILURE_TYPES, MOTOR_UNIT, ROTORS
+from hexlink.frame_packers import HeadPacker
 from hexlink.state import VehicleState
 from hexlink.wire import MessageLayout, mavlink
 
@@ -82,6 +83,9 @@ _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _LOCKSTEP = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 _BODY_FRD = mavlink.MAV_FRAME_BODY_FRD
 _ZERO_CONTROLS = (0.0,) * 16
+# The answer while flying: time_usec, flags and controls[0..5] change, controls[6..15] and
+# mode (ARMED) do not.
+_FLYING = HeadPacker(CONTROLS_LAYOUT, 2 + 6, (*_ZERO_CONTROLS[:10], _ARMED))
 _F32 = struct.Struct("<f")
 # ODOMETRY in wire order: time_usec, x, y, z, q[4], vx, vy, vz, p, q, r, covariances[42],
 # frame_id, child_frame_id, reset_counter, estimator_type, quality.
@@ -157,10 +161,13 @@ def pack_controls(mav, time_us: int, thrusts_n: Sequence[float], airframe: Airfr
     ``mav``'s identity and next sequence number (``mav.seq`` moves on), and signed when
     ``mav`` signs (a plant link with ``--plant-signing-key``).
     """
-    controls = normalized_controls(thrusts_n, airframe) + list(_ZERO_CONTROLS[:10]) if flying else _ZERO_CONTROLS
     signing = mav.signing if mav.signing.sign_outgoing else None
-    data = CONTROLS_LAYOUT.pack(mav.seq, mav.srcSystem, mav.srcComponent, time_us, _LOCKSTEP,
-                                *controls, _ARMED if flying else 0, signing=signing)
+    if flying:  # controls[6..15] zero and mode ARMED: packed once (_FLYING)
+        data = _FLYING.pack(mav.seq, mav.srcSystem, mav.srcComponent, time_us, _LOCKSTEP,
+                            *normalized_controls(thrusts_n, airframe), signing=signing)
+    else:
+        data = CONTROLS_LAYOUT.pack(mav.seq, mav.srcSystem, mav.srcComponent, time_us, _LOCKSTEP,
+                                    *_ZERO_CONTROLS, 0, signing=signing)
     mav.seq = (mav.seq + 1) & 0xFF
     return data
 

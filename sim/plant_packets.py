@@ -42,6 +42,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from hexlink.battery_link import BatteryReading, battery_status
+from hexlink.frame_packers import HeadPacker
 from hexlink.plant_link import HIL_STATE_LAYOUT, ODOMETRY_LAYOUT, PLANT_COMPONENT_ID
 from hexlink.sensor_link import HIL_GPS_LAYOUT, HIL_SENSOR_LAYOUT, hil_gps_values, hil_sensor_values
 from hexlink.signing import setup_signing
@@ -58,6 +59,7 @@ WIND_COMPONENT_ID = mavlink.MAV_COMP_ID_USER2  # the world's weather: WIND_COV, 
 _WIND_COV = MessageLayout(mavlink.MAVLink_wind_cov_message)
 _FRAME_NED = mavlink.MAV_FRAME_LOCAL_NED
 _NAN_COVARIANCE = (math.nan,) + (0.0,) * 20
+_RESET_COUNTER_IN_TAIL = 44  # ODOMETRY's tail: covariances (42), frame_id, child_frame_id, reset_counter, ...
 # The plant link's layouts, from its one codec (the companion packs and reads the same).
 _ODOMETRY = ODOMETRY_LAYOUT
 _HIL_STATE = HIL_STATE_LAYOUT
@@ -98,18 +100,59 @@ class PlantOutbox:
         self._wind = wind
         self._wind_seq = 0
         self._announced = 0  # failures already announced
+        self._odometry: HeadPacker | None = None  # made at the first state
 
     # --- the state datagram -------------------------------------------------------------
 
     def state(self, s: VehicleState, time_us: int, time_s: float, failures: Sequence[MotorFailure]) -> bytes:
         """The datagram of the state ``s`` at ``time_us`` (= ``time_s``), given the rotor
-        failures that took effect so far (module docstring: what, in which order)."""
+        failures that took effect so far (module docstring: what, in which order).
+
+        Every control period: each of the state's tuples is read once, ODOMETRY is packed
+        from its 14 varying values (:class:`hexlink.frame_packers.HeadPacker`: the
+        covariances, frames, reset counter and quality are packed once), and the integer
+        fields of HIL_STATE_QUATERNION are rounded inline (:func:`_int16`'s rule)."""
         n, e, d = s.position_ned_m
-        geodetic = self._geo(n, e, d)
-        out = self._odometry(s, time_us) + self._hil_state(s, time_us, geodetic)
+        vn, ve, vd = velocity = s.velocity_ned_mps
+        p, q, r = s.body_rates_radps
+        qw, qx, qy, qz = s.quaternion
+        lat, lon, alt = self._geo(n, e, d)
+        mav = self.mav
+        seq = mav.seq
+        system = mav.srcSystem
+        signing = self.signing
+        odometry = self._odometry_packer()
+        out = odometry.pack(seq, system, PLANT_COMPONENT_ID, time_us, n, e, d, qw, qx, qy, qz, vn, ve, vd, p, q, r,
+                            signing=signing)
+        # HIL_STATE_QUATERNION: specific force (mG) from the velocity change over the period.
+        ax, ay, az = self._specific_force_body(velocity, qw, qx, qy, qz)
+        self._previous_velocity = velocity
+        speed = _uint16(math.sqrt(vn * vn + ve * ve + vd * vd) * 100.0)
+        vn, ve, vd = vn * 100.0, ve * 100.0, vd * 100.0
+        ax, ay, az = ax * 1000.0 / _G0, ay * 1000.0 / _G0, az * 1000.0 / _G0
+        out += _HIL_STATE.pack(
+            (seq + 1) & 0xFF, system, PLANT_COMPONENT_ID, time_us, qw, qx, qy, qz, p, q, r, lat, lon, alt,
+            round(vn) if -32768.0 <= vn <= 32767.0 else _int16(vn),
+            round(ve) if -32768.0 <= ve <= 32767.0 else _int16(ve),
+            round(vd) if -32768.0 <= vd <= 32767.0 else _int16(vd), speed, speed,
+            round(ax) if -32768.0 <= ax <= 32767.0 else _int16(ax),
+            round(ay) if -32768.0 <= ay <= 32767.0 else _int16(ay),
+            round(az) if -32768.0 <= az <= 32767.0 else _int16(az), signing=signing)
+        mav.seq = (seq + 2) & 0xFF
         if self._wind is not None:
-            out += self._wind_cov(self._wind, time_us, time_s, geodetic[2])
-        return out + self._failures(failures)
+            out += self._wind_cov(self._wind, time_us, time_s, alt)
+        if self._announced < len(failures):
+            out += self._failures(failures)
+        return out
+
+    def _odometry_packer(self) -> HeadPacker:
+        """ODOMETRY's packer for the present reset counter (made again if it changed)."""
+        packer = self._odometry
+        if packer is None or packer.tail[_RESET_COUNTER_IN_TAIL] != self.reset_counter:
+            packer = self._odometry = HeadPacker(_ODOMETRY, 14, (
+                *_NAN_COVARIANCE, *_NAN_COVARIANCE, _FRAME_NED, _FRAME_NED, self.reset_counter,
+                mavlink.MAV_ESTIMATOR_TYPE_NAIVE, 100))
+        return packer
 
     def sensors(self, readings: SensorReadings) -> bytes:
         """HIL_SENSOR of one control step's samples, and HIL_GPS when a fix arrived with them
@@ -121,26 +164,6 @@ class PlantOutbox:
         if readings.gps is not None:
             out += self._pack_fast(HIL_GPS_LAYOUT, *hil_gps_values(readings.gps))
         return out
-
-    def _odometry(self, s: VehicleState, t_us: int) -> bytes:
-        n, e, d = s.position_ned_m
-        vn, ve, vd = s.velocity_ned_mps
-        p, q, r = s.body_rates_radps
-        return self._pack_fast(
-            _ODOMETRY, t_us, n, e, d, *s.quaternion, vn, ve, vd, p, q, r, *_NAN_COVARIANCE, *_NAN_COVARIANCE,
-            _FRAME_NED, _FRAME_NED, self.reset_counter, mavlink.MAV_ESTIMATOR_TYPE_NAIVE, 100)
-
-    def _hil_state(self, s: VehicleState, t_us: int, geodetic: tuple[int, int, int]) -> bytes:
-        vn, ve, vd = s.velocity_ned_mps
-        p, q, r = s.body_rates_radps
-        lat, lon, alt = geodetic
-        acc = self._specific_force_body(s)
-        self._previous_velocity = s.velocity_ned_mps
-        speed = _uint16(math.sqrt(vn * vn + ve * ve + vd * vd) * 100.0)
-        return self._pack_fast(
-            _HIL_STATE, t_us, *s.quaternion, p, q, r, lat, lon, alt,
-            _int16(vn * 100.0), _int16(ve * 100.0), _int16(vd * 100.0), speed, speed,
-            _int16(acc[0] * 1000.0 / _G0), _int16(acc[1] * 1000.0 / _G0), _int16(acc[2] * 1000.0 / _G0))
 
     def _wind_cov(self, wind: Wind, t_us: int, time_s: float, alt_mm: int) -> bytes:
         wn, we, wd = wind.at(time_s)
@@ -159,12 +182,13 @@ class PlantOutbox:
             out += self.pack(self.mav.statustext_encode(mavlink.MAV_SEVERITY_WARNING, text, 0, 0))
         return out
 
-    def _specific_force_body(self, s: VehicleState) -> tuple[float, float, float]:
-        """What an accelerometer reads (FRD, m/s^2): R^T (a - g), a from the last period."""
+    def _specific_force_body(self, velocity: tuple[float, float, float], w: float, x: float, y: float,
+                             z: float) -> tuple[float, float, float]:
+        """What an accelerometer reads (FRD, m/s^2): R^T (a - g), a from the last period
+        (``velocity`` NED m/s now, ``w, x, y, z`` the body-to-NED quaternion)."""
         period = self.period_s
-        a = [(v - pv) / period for v, pv in zip(s.velocity_ned_mps, self._previous_velocity)]
+        a = [(v - pv) / period for v, pv in zip(velocity, self._previous_velocity)]
         a[2] -= self.gravity_mps2
-        w, x, y, z = s.quaternion
         # Rows of R^T are the columns of R (body axes in NED).
         return (
             (1 - 2 * (y * y + z * z)) * a[0] + 2 * (x * y + w * z) * a[1] + 2 * (x * z - w * y) * a[2],

@@ -247,7 +247,6 @@ class CompanionLoop:
         if self.plant_link.wait(0.0):
             self._drain_plant(self._plant_clear)  # it came while the loop was busy
         else:
-            self._plant_clear = (wall, _cpu())
             budget = self._budget_left(wall)
             due = core.next_timer_wall_s
             if gcs is not None and budget[1] > 0.0:
@@ -262,6 +261,9 @@ class CompanionLoop:
             else:  # the period's input budget is spent: ground stations wait in the buffer
                 plant_ready = self.plant_link.wait(timeout)
             woke = (self._wall(), _cpu())
+            # Empty at ``wall``; the thread's CPU clock moved by the budget's arithmetic and
+            # the poll only since, so the wake-up's reading stands for it (a system call less).
+            self._plant_clear = (wall, woke[1])
             if plant_ready:
                 self._drain_plant(woke)  # it woke the poll (or came with what did)
             else:
@@ -318,7 +320,10 @@ class CompanionLoop:
             self._plant_clear = emptied
         if not datagrams:
             return
-        cpu0 = _cpu()
+        # The CPU clock is a system call: the one that found the socket empty starts the
+        # control step's cost, and the one taken with the answer ends it unless telemetry
+        # went out after it.
+        cpu0 = _cpu() if emptied is None else emptied[1]
         sends = self.core.on_plant(datagrams, self._wall())
         answered = 0
         for data, address, link in sends:
@@ -326,11 +331,15 @@ class CompanionLoop:
                 break
             self.plant_link.send_bytes(data, address)
             answered += 1
+        cpu1 = 0.0
         if answered:
-            self._measure(self._wall(), _cpu(), arrived_after, answered)
-        self._send(sends[answered:])
+            cpu1 = _cpu()
+            self._measure(self._wall(), cpu1, arrived_after, answered)
+        if answered < len(sends):
+            self._send(sends[answered:])
+            cpu1 = _cpu()
         if answered:
-            per_state = (_cpu() - cpu0) / answered
+            per_state = (cpu1 - cpu0) / answered
             cost = self.control_cpu_s
             self.control_cpu_s = per_state if cost is None else cost + _INTERVAL_GAIN * (per_state - cost)
 

@@ -151,7 +151,8 @@ class Vehicle(RunnerCommands):
         self._navigator.tracker.utc_s = lambda: (
             None if self.utc_offset_s is None else self._reporter.now_s + self.utc_offset_s)
         self._reporter = Reporter(system_id, self._transfer, self._status,
-                                  motors if motors is not None else motor_range_of(airframe_kind))
+                                  motors if motors is not None else motor_range_of(airframe_kind),
+                                  changes_status=self._changes_status)
         self._guided = Guided(Offboard(airframe_kind == "omni-hex", system_id, component_id, self._outbox),
                               self.params, self._navigator, self._commander, self._watch, self._land,
                               self._reporter, self._outbox)
@@ -390,6 +391,16 @@ class Vehicle(RunnerCommands):
             rotor_failure_mode=self._rotor_failure_mode,
             geofence=(self._fence.present, self._fence.healthy),
             failsafe_state=self._navigation.failsafe_state, battery=battery, battery_charge=charge)
+
+    def _changes_status(self) -> Status:
+        """:meth:`_status` with only what the on-change messages say (mode, armed, the
+        system status's inputs, landed and mission state): taken after every call, so the
+        arming checks, the battery and the fence are left out (Status's defaults)."""
+        return Status(
+            custom_mode=self.custom_mode, armed=self._commander.armed, state_valid=self._watch.valid,
+            state=None, landed_state=self.landed_state, mission_state=self.mission_state,
+            home=self._navigator.home, armable=False, rotor_failure_mode=self._rotor_failure_mode,
+            failsafe_state=self._navigation.failsafe_state)
 
     def _drain(self) -> list:
         """What the parts said in this call, then the on-change telemetry."""

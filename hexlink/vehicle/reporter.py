@@ -104,14 +104,21 @@ class Reporter:
         The vehicle's :class:`Status` as it stands.
     motors : MotorRange
         The motors' thrust range, which normalises the thrusts.
+    changes_status : callable, optional
+        A cheaper snapshot for :meth:`changes`, which runs after every call the vehicle
+        gets (every control step): right in the fields the on-change messages read
+        (``custom_mode``, ``armed``, ``state_valid``, ``landed_state``, ``mission_state``,
+        ``rotor_failure_mode``, ``failsafe_state``), the rest free; ``status`` if None.
     """
 
     def __init__(self, system_id: int, transfer: MissionTransfer,
-                 status: Callable[[], Status], motors: MotorRange) -> None:
+                 status: Callable[[], Status], motors: MotorRange,
+                 changes_status: Callable[[], Status] | None = None) -> None:
         self.scheduler = telemetry.TelemetryScheduler()
         self._system_id = system_id
         self._transfer = transfer
         self._status = status
+        self._changes_status = status if changes_status is None else changes_status
         self._motors = motors
         self._t0_s: float | None = None
         self._now_s = 0.0
@@ -149,7 +156,7 @@ class Reporter:
         """MISSION_CURRENT, HEARTBEAT, EXTENDED_SYS_STATE and CURRENT_MODE if what they say
         changed since they last went out (all but the first only once they went out once:
         their first copies come with the first stream)."""
-        status = self._status()
+        status = self._changes_status()
         out = []
         if self._mission_current_key(status) != self._last_mission_current:
             out.append(self._mission_current(status))
