@@ -78,6 +78,7 @@ QGC_PORT = 14550  # QGroundControl listens here by default
 Address = tuple[str, int]
 
 _MAX_DATAGRAM = 65535
+_KNOWN_IDS = frozenset(mavlink.mavlink_map)  # the dialect's message ids
 
 
 class _LinkMAVLink(SignatureFirst, mavlink.MAVLink):
@@ -371,7 +372,7 @@ class UdpEndpoint:
         not know (its CRC cannot be checked, so it may as well be garbage: the search goes on
         inside it)."""
         msgid, sysid, compid, trailer = packet_header(raw)
-        if msgid not in mavlink.mavlink_map:
+        if msgid not in _KNOWN_IDS:
             self.counters.unknown_packets += 1
             return None
         wanted = self.decode_ids is None or msgid in self.decode_ids

@@ -36,6 +36,7 @@ _V2_OVERHEAD = 12  # magic, len, incompat, compat, seq, sys, comp, msgid(3), crc
 _SIGNATURE_LEN = 13
 _IFLAG_SIGNED = 0x01
 _CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mavlink.mavlink_map.items()}
+_EXTRA_BYTES = {msgid: bytes((extra,)) for msgid, extra in _CRC_EXTRA.items()}  # as the checksum takes it
 _mcrf4xx = crc16.mcrf4xx
 
 
@@ -79,12 +80,11 @@ def packet_header(packet: bytes) -> tuple[int, int, int, int]:
 def crc_ok(packet: bytes, msgid: int, trailer: int) -> bool:
     """True if ``packet``'s checksum is right for ``msgid`` (False for an id the dialect
     does not know: its checksum cannot be checked)."""
-    extra = _CRC_EXTRA.get(msgid)
+    extra = _EXTRA_BYTES.get(msgid)
     if extra is None:
         return False
     end = len(packet) - trailer
-    crc = _mcrf4xx(bytes((extra,)), _mcrf4xx(packet[1:end]))
-    return crc == packet[end] | packet[end + 1] << 8
+    return _mcrf4xx(extra, _mcrf4xx(packet[1:end])) == packet[end] | packet[end + 1] << 8
 
 
 _V2_HEADER = struct.Struct("<BBBBBBBHB")
