@@ -254,12 +254,16 @@ def attitude_quaternion(state: VehicleState, time_boot_ms: int) -> mavlink2.MAVL
         time_boot_ms & 0xFFFFFFFF, *state.quaternion, *state.body_rates_radps, [0.0] * 4)
 
 
-def home_position(home: tuple[float, float, float], time_usec: int) -> mavlink2.MAVLink_message:
-    """HOME_POSITION: degE7 and mm AMSL; the local origin, so x = y = z = 0."""
-    lat, lon, alt = home
+def home_position(home: tuple[float, float, float], time_usec: int,
+                  home_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> mavlink2.MAVLink_message:
+    """HOME_POSITION: degE7 and mm AMSL of the home at ``home_ned_m`` about the local origin
+    ``home`` (lat_deg, lon_deg, alt_amsl_m), which x, y, z give: the origin itself (all 0)
+    unless DO_SET_HOME or SET_HOME_POSITION moved the home."""
+    north, east, down = home_ned_m
+    lat, lon, alt = home if home_ned_m == (0.0, 0.0, 0.0) else ned_to_geodetic(north, east, down, home)
     return mavlink2.MAVLink_home_position_message(
         _clamp_int(lat * 1e7, _INT32_MAX), _clamp_int(lon * 1e7, _INT32_MAX),
-        _clamp_int(alt * 1000.0, _INT32_MAX), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
+        _clamp_int(alt * 1000.0, _INT32_MAX), north, east, down, [1.0, 0.0, 0.0, 0.0],
         0.0, 0.0, 0.0, time_usec,
     )
 

@@ -175,23 +175,27 @@ def test_available_modes_lists_the_modes_flown_and_one_by_index(served):
     _, peer = served
     result, after = peer.ask(REQUEST, 435, 0)
     assert result == ACCEPTED
-    peer.wait_for(lambda m: len(of_type(peer.seen[after:], "AVAILABLE_MODES")) >= 6, "six AVAILABLE_MODES",
+    peer.wait_for(lambda m: len(of_type(peer.seen[after:], "AVAILABLE_MODES")) >= 9, "nine AVAILABLE_MODES",
                   start=after)
-    modes = of_type(peer.seen[after:], "AVAILABLE_MODES")[:6]
-    assert [m.mode_index for m in modes] == [1, 2, 3, 4, 5, 6]
-    assert {m.number_modes for m in modes} == {6}
-    assert [m.mode_name for m in modes] == ["Takeoff", "Hold", "Mission", "Return", "Land", "Offboard"]
+    modes = of_type(peer.seen[after:], "AVAILABLE_MODES")[:9]
+    assert [m.mode_index for m in modes] == list(range(1, 10))
+    assert {m.number_modes for m in modes} == {9}
+    assert [m.mode_name for m in modes] == ["Takeoff", "Hold", "Mission", "Return", "Land", "Offboard",
+                                            "Position", "Altitude", "Follow Me"]
     assert [m.standard_mode for m in modes] == [
         mavlink2.MAV_STANDARD_MODE_TAKEOFF, mavlink2.MAV_STANDARD_MODE_NON_STANDARD,
         mavlink2.MAV_STANDARD_MODE_MISSION, mavlink2.MAV_STANDARD_MODE_SAFE_RECOVERY,
-        mavlink2.MAV_STANDARD_MODE_LAND, mavlink2.MAV_STANDARD_MODE_NON_STANDARD]
+        mavlink2.MAV_STANDARD_MODE_LAND, mavlink2.MAV_STANDARD_MODE_NON_STANDARD,
+        mavlink2.MAV_STANDARD_MODE_POSITION_HOLD, mavlink2.MAV_STANDARD_MODE_ALTITUDE_HOLD,
+        mavlink2.MAV_STANDARD_MODE_NON_STANDARD]
     assert [m.custom_mode for m in modes] == [custom_mode_of(mode) for mode in (
-        Mode.TAKEOFF, Mode.LOITER, Mode.MISSION, Mode.RTL, Mode.LAND, Mode.OFFBOARD)]
+        Mode.TAKEOFF, Mode.LOITER, Mode.MISSION, Mode.RTL, Mode.LAND, Mode.OFFBOARD,
+        Mode.POSCTL, Mode.ALTCTL, Mode.FOLLOW_TARGET)]
     result, after = peer.ask(REQUEST, 435, 3)
     assert result == ACCEPTED
     one = peer.wait_for(lambda m: m.get_type() == "AVAILABLE_MODES", "AVAILABLE_MODES 3", start=after)
     assert (one.mode_index, one.mode_name) == (3, "Mission")
-    assert peer.ask(REQUEST, 435, 7)[0] == DENIED
+    assert peer.ask(REQUEST, 435, 10)[0] == DENIED
 
 
 def test_current_mode_streams_when_asked_and_follows_a_standard_mode_change(served):
@@ -209,7 +213,10 @@ def test_current_mode_streams_when_asked_and_follows_a_standard_mode_change(serv
                         timeout_s=1.5, start=after - 1)
     assert (now.standard_mode, now.custom_mode) == (
         mavlink2.MAV_STANDARD_MODE_TAKEOFF, custom_mode_of(Mode.TAKEOFF))
-    assert peer.ask(mavlink2.MAV_CMD_DO_SET_STANDARD_MODE, mavlink2.MAV_STANDARD_MODE_POSITION_HOLD)[0] == FAILED
+    # POSITION_HOLD is POSCTL: DENIED without MANUAL_CONTROL (tests/test_manual_control.py);
+    # a standard mode hexlink does not fly is FAILED.
+    assert peer.ask(mavlink2.MAV_CMD_DO_SET_STANDARD_MODE, mavlink2.MAV_STANDARD_MODE_POSITION_HOLD)[0] == DENIED
+    assert peer.ask(mavlink2.MAV_CMD_DO_SET_STANDARD_MODE, mavlink2.MAV_STANDARD_MODE_ORBIT)[0] == FAILED
 
 
 def test_a_ping_request_is_answered_to_its_sender(served):

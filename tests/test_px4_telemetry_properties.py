@@ -6,7 +6,7 @@ DO_SET_STANDARD_MODE, and the motor telemetry built from any thrusts and states.
 Random fields everywhere (NaN, infinities, huge numbers, any ids), through the wire codec.
 Properties: nothing raises; every reply encodes; every command addressed to the vehicle gets
 exactly one COMMAND_ACK in the same call; afterwards the vehicle is not wedged: it still
-answers a PING, serves PROTOCOL_VERSION and all five AVAILABLE_MODES, and streams VFR_HUD.
+answers a PING, serves PROTOCOL_VERSION and all nine AVAILABLE_MODES, and streams VFR_HUD.
 """
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ def _still_answers(vehicle: Vehicle, wire: Wire, now: float) -> None:
     assert [m.result for m in out if m.get_type() == "COMMAND_ACK"] == [mavlink2.MAV_RESULT_ACCEPTED]
     assert [m.get_type() for m in out].count("UNKNOWN_300") == 1  # PROTOCOL_VERSION
     out = wire.send(vehicle, mavlink2.MAVLink_command_long_message(1, 1, 512, 0, 435, 0, 0, 0, 0, 0, 0), now + 0.03)
-    assert [m.get_type() for m in out].count("UNKNOWN_435") == 6  # AVAILABLE_MODES
+    assert [m.get_type() for m in out].count("UNKNOWN_435") == 9  # AVAILABLE_MODES
     # Every stream back at its default rate, VFR_HUD among them, whatever the rates were.
     for msg_id in (74, 141, 36, 375):
         wire.send(vehicle, mavlink2.MAVLink_command_long_message(1, 1, 511, 0, msg_id, 0, 0, 0, 0, 0, 0), now + 0.04)

@@ -163,7 +163,8 @@ def test_custom_mode_encoding_round_trips():
     assert custom_mode_of(Mode.MISSION) == 0x04040000
     for mode in (Mode.TAKEOFF, Mode.LOITER, Mode.MISSION, Mode.RTL, Mode.LAND):
         assert mode_of_custom(custom_mode_of(mode)) == mode
-    assert mode_of_custom(3 << 16) is None  # POSCTL
+    assert mode_of_custom(3 << 16 | 1 << 24) is None  # POSCTL's ORBIT sub mode
+    assert mode_of_custom(7 << 16) is None  # STABILIZED
 
 
 def test_arming_shows_in_an_immediate_heartbeat():
@@ -320,8 +321,9 @@ def test_pause_holds_where_the_vehicle_is_and_resume_continues():
 def test_modes_other_than_px4_auto_are_denied():
     rig = Rig()
     rig.observe()
-    assert rig.result(cmd(SET_MODE, 1, 3, 0)) == DENIED  # POSCTL
-    assert rig.result(cmd(SET_MODE, 1, 4, 8)) == DENIED  # AUTO.FOLLOW_TARGET
+    assert rig.result(cmd(SET_MODE, 1, 1, 0)) == DENIED  # MANUAL
+    assert rig.result(cmd(SET_MODE, 1, 7, 0)) == DENIED  # STABILIZED
+    assert rig.result(cmd(SET_MODE, 1, 4, 1)) == DENIED  # AUTO.READY
     assert rig.result(cmd(SET_MODE, 0, 0, 0)) == DENIED
     assert rig.v.mode == Mode.LOITER
 

@@ -8,7 +8,7 @@ MAVLink carries a geofence as a list of items (MAV_MISSION_TYPE_FENCE, common.xm
 - MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION (5003) / _EXCLUSION (5004): x/y the centre, param 1
   the radius (m);
 - MAV_CMD_NAV_FENCE_RETURN_POINT (5000): x/y/z where a fence breach returns to (hexlink
-  stores it and returns to home or the rally points, as PX4's multicopters do).
+  flies a GF_ACTION 3 breach there: :mod:`hexlink.vehicle.fence_guard`; PX4 returns home).
 
 Rally points (MAV_MISSION_TYPE_RALLY) are MAV_CMD_NAV_RALLY_POINT (5100) items, x/y/z.
 :func:`validate_area_items` checks a list as an upload's items are checked (one sentence

@@ -1,4 +1,5 @@
-"""The vehicle's own settings as parameters: mission, failsafes, geofence, offboard, battery.
+"""The vehicle's own settings as parameters: mission, failsafes, geofence, offboard, battery,
+manual control and Follow Me.
 
 PX4's names, meanings, ranges and (mostly) defaults wherever PX4 has the parameter; the
 comments say where hexlink differs and why. New settings go at the end of the table, so
@@ -84,4 +85,43 @@ VEHICLE_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("COM_LOW_BAT_ACT", "system", None, 3.0, 0.0, 3.0, "",
               "battery failsafe: 0 warn, 1 return, 2 land, 3 return at critical then land at emergency",
               integer=True),
+    # POSCTL and ALTCTL from MANUAL_CONTROL (hexlink.vehicle.manual, .sticks): PX4's names,
+    # defaults and ranges, after every older parameter so that those keep their indices.
+    # COM_RC_LOSS_T is timed on the ground-station clock (README, "Time"); NAV_RCL_ACT's 5
+    # (terminate) disarms, as hexlink has no flight termination, and 4 (no PX4 meaning) returns.
+    ParamSpec("COM_RC_LOSS_T", "mission", None, 0.5, 0.0, 35.0, "s",
+              "manual control (MANUAL_CONTROL) silence that counts as its loss"),
+    ParamSpec("NAV_RCL_ACT", "mission", None, 2.0, 1.0, 6.0, "",
+              "manual control loss action in POSCTL/ALTCTL: 1 hold, 2 return, 3 land, 5-6 disarm",
+              integer=True),
+    ParamSpec("MPC_VEL_MANUAL", "mission", None, 10.0, 3.0, 20.0, "m/s",
+              "horizontal speed of a full stick in POSCTL"),
+    ParamSpec("MPC_MAN_Y_MAX", "mission", None, 150.0, 0.0, 400.0, "deg/s",
+              "yaw rate of a full yaw stick in POSCTL and ALTCTL"),
+    ParamSpec("MPC_MAN_TILT_MAX", "mission", None, 35.0, 1.0, 70.0, "deg",
+              "tilt of a full stick in ALTCTL"),
+    ParamSpec("MPC_HOLD_DZ", "mission", None, 0.1, 0.0, 1.0, "norm",
+              "stick dead zone about the centre in POSCTL and ALTCTL"),
+    ParamSpec("MPC_XY_MAN_EXPO", "mission", None, 0.6, 0.0, 1.0, "norm",
+              "expo of the horizontal sticks (0 linear, 1 cubic)"),
+    ParamSpec("MPC_Z_MAN_EXPO", "mission", None, 0.6, 0.0, 1.0, "norm",
+              "expo of the throttle stick (0 linear, 1 cubic)"),
+    ParamSpec("MPC_YAW_EXPO", "mission", None, 0.6, 0.0, 1.0, "norm",
+              "expo of the yaw stick (0 linear, 1 cubic)"),
+    # Follow Me (hexlink.vehicle.follow_me): the FLW_TGT_* parameters MAVSDK's FollowMe plugin
+    # reads and writes, with PX4's defaults and ranges (PX4 gives FLW_TGT_HT and _DST no
+    # maximum; 500 m here).
+    ParamSpec("FLW_TGT_HT", "mission", None, 8.0, 8.0, 500.0, "m",
+              "follow height above home (FLW_TGT_ALT_M 0, 1) or above the target (2)"),
+    ParamSpec("FLW_TGT_DST", "mission", None, 8.0, 1.0, 500.0, "m",
+              "horizontal distance from the target in AUTO.FOLLOW_TARGET"),
+    ParamSpec("FLW_TGT_FA", "mission", None, 180.0, -180.0, 180.0, "deg",
+              "follow angle from the target's course, clockwise: 0 in front, 180 behind"),
+    ParamSpec("FLW_TGT_RS", "mission", None, 0.1, 0.0, 1.0, "norm",
+              "smoothing of the target's position: 0 takes each report as it is, 1 smooths most"),
+    ParamSpec("FLW_TGT_ALT_M", "mission", None, 0.0, 0.0, 2.0, "",
+              "follow altitude: 0 above home, 1 above the terrain (flat: home), 2 above the target",
+              integer=True),
+    ParamSpec("FLW_TGT_MAX_VEL", "mission", None, 5.0, 0.0, 20.0, "m/s",
+              "fastest the vehicle circles the target when the follow angle moves"),
 )

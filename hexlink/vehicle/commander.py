@@ -18,7 +18,9 @@ Rules (the package docstring has them all):
 - Takeoff, land and return need the vehicle armed and a valid state.
 - A mode already in force is accepted and changes nothing (retries, repeats).
 - OFFBOARD is DENIED unless setpoints stream (:attr:`Commander.offboard_problem`, which
-  :mod:`hexlink.vehicle.guided` sets: :mod:`hexlink.vehicle.offboard` has the rule).
+  :mod:`hexlink.vehicle.guided` sets: :mod:`hexlink.vehicle.offboard` has the rule); any
+  other mode with a condition of its own (POSCTL and ALTCTL need MANUAL_CONTROL:
+  :mod:`hexlink.vehicle.manual`) is DENIED while :attr:`Commander.mode_problems` says why.
 """
 
 from __future__ import annotations
@@ -95,6 +97,8 @@ class Commander:
         battery's, :mod:`hexlink.vehicle.battery_monitor`)."""
         self.offboard_problem: Callable[[], str | None] = lambda: "OFFBOARD refused: no setpoint stream"
         """Why OFFBOARD would be refused now (a sentence), or None."""
+        self.mode_problems: dict[str, Callable[[], str | None]] = {}
+        """Per mode, why a switch to it would be refused now (a sentence), or None."""
         self.preflight: Callable[[], str | None] = _no_problem
         """Why the estimate forbids arming, one sentence, or None (the facade sets it)."""
 
@@ -197,6 +201,10 @@ class Commander:
             problem = self.offboard_problem()
             if problem is not None:
                 return Outcome(_DENIED, problem)
+        check = self.mode_problems.get(mode)
+        problem = None if check is None else check()
+        if problem is not None:
+            return Outcome(_DENIED, problem)
         if mode in (Mode.RTL, Mode.LAND):
             refusal = self.needs_flight(mode)
             if refusal is not None:

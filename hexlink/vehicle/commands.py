@@ -23,6 +23,7 @@ from typing import Any, NamedTuple
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink import telemetry
+from hexlink.geometry import geodetic_to_ned
 from hexlink.params import Params
 from hexlink.vehicle.commander import FORCE_MAGIC, MIN_TAKEOFF_M, Commander, Outcome
 from hexlink.vehicle.failure_injection import FailureInjected, inject_failure
@@ -53,6 +54,7 @@ _ACTIONS = frozenset({
     mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink2.MAV_CMD_SET_MESSAGE_INTERVAL,
     mavlink2.MAV_CMD_INJECT_FAILURE, mavlink2.MAV_CMD_DO_SET_STANDARD_MODE,
     mavlink2.MAV_CMD_DO_REPOSITION, mavlink2.MAV_CMD_DO_CHANGE_SPEED, mavlink2.MAV_CMD_DO_ORBIT,
+    mavlink2.MAV_CMD_DO_SET_HOME,
 })
 
 _Params7 = tuple[float, float, float, float, float, float, float]
@@ -139,6 +141,7 @@ class CommandHandler:
             mavlink2.MAV_CMD_GET_HOME_POSITION: self._get_home,
             mavlink2.MAV_CMD_REQUEST_PROTOCOL_VERSION: self._protocol_version,
             mavlink2.MAV_CMD_INJECT_FAILURE: self._inject_failure,
+            mavlink2.MAV_CMD_DO_SET_HOME: self._set_home,
         }
         if guided is not None:  # DO_REPOSITION, DO_CHANGE_SPEED, DO_ORBIT: hexlink.vehicle.guided
             self._handlers[mavlink2.MAV_CMD_DO_REPOSITION] = lambda cmd: guided.reposition(cmd.params, cmd.frame)
@@ -205,6 +208,16 @@ class CommandHandler:
             if outcome.reason is not None:
                 self._outbox.say(outcome.reason, mavlink2.MAV_SEVERITY_WARNING)
 
+    def on_set_home_position(self, msg: Any) -> None:
+        """SET_HOME_POSITION: the home returns go to, as DO_SET_HOME at its latitude and
+        longitude (its altitude, x/y/z and approach are not used: the ground is flat at the
+        origin's height). No answer of its own (HOME_POSITION shows it); a refusal is said."""
+        if msg.target_system not in (0, self._system_id):
+            return
+        reason = self._move_home(msg.latitude / 1e7, msg.longitude / 1e7, "SET_HOME_POSITION")
+        if reason is not None:
+            self._outbox.say(reason, mavlink2.MAV_SEVERITY_WARNING)
+
     def _addressed_to_us(self, msg: Any) -> bool:
         system = getattr(msg, "target_system", 0)
         component = getattr(msg, "target_component", 0)
@@ -233,7 +246,8 @@ class CommandHandler:
             mode = mode_of_px4(main, sub)
             if mode is None:
                 return Outcome(_DENIED, f"Mode {main}.{sub} refused: hexlink flies AUTO "
-                               "TAKEOFF, LOITER, MISSION, RTL, LAND and OFFBOARD only")
+                               "TAKEOFF, LOITER, MISSION, RTL, LAND, FOLLOW_TARGET, OFFBOARD, POSCTL "
+                               "and ALTCTL only")
         elif base & mavlink2.MAV_MODE_FLAG_AUTO_ENABLED:
             mode = Mode.MISSION
         else:
@@ -247,7 +261,8 @@ class CommandHandler:
         mode = mode_of_standard(standard if standard is not None else -1)
         if mode is None:
             return Outcome(mavlink2.MAV_RESULT_FAILED, f"Standard mode {standard} refused: hexlink "
-                           "flies TAKEOFF, MISSION, SAFE_RECOVERY (return) and LAND")
+                           "flies TAKEOFF, MISSION, SAFE_RECOVERY (return), LAND, POSITION_HOLD "
+                           "and ALTITUDE_HOLD")
         return self._commander.set_mode(mode)
 
     def _mission_start(self, cmd: _Command) -> Outcome:
@@ -304,6 +319,31 @@ class CommandHandler:
 
     def _return(self, cmd: _Command) -> Outcome:
         return self._commander.set_mode(Mode.RTL)
+
+    def _set_home(self, cmd: _Command) -> Outcome:
+        """DO_SET_HOME: param1 1 here, else params 5-6 (COMMAND_INT: degE7); param7 not used."""
+        if _whole(cmd.params[0]) == 1:
+            self._navigator.move_home_here("Home moved here")
+            return Outcome(_ACCEPTED)
+        lat, lon = cmd.params[4], cmd.params[5]
+        if cmd.frame is not None:
+            lat, lon = lat / 1e7, lon / 1e7
+        reason = self._move_home(lat, lon, "DO_SET_HOME")
+        return Outcome(_ACCEPTED) if reason is None else Outcome(_DENIED, reason)
+
+    def _move_home(self, lat: float, lon: float, what: str) -> str | None:
+        """Move the home returns go to; why not (a sentence), or None."""
+        if not (_finite(lat) and _finite(lon) and abs(lat) <= 90.0 and abs(lon) <= 180.0):
+            return f"{what} refused: the latitude and longitude are not a point"
+        north, east, _ = geodetic_to_ned(lat, lon, self._navigator.home[2], self._navigator.home)
+        if not (math.isfinite(north) and math.isfinite(east)):
+            return f"{what} refused: the point is not about home"
+        limit = self._params.feasibility_limits().first_waypoint_max_m
+        if limit > 0.0 and math.hypot(north, east) > limit:
+            return (f"{what} refused: the point is {math.hypot(north, east):.0f} m from the origin, "
+                    f"beyond MIS_DIST_1WP ({limit:g} m)")
+        self._navigator.move_home(north, east, f"Home moved {math.hypot(north, east):.0f} m from the origin")
+        return None
 
     def _inject_failure(self, cmd: _Command) -> Outcome:
         p1, p2, p3 = cmd.params[:3]

@@ -39,11 +39,13 @@ from hexlink.vehicle.commander import Commander
 from hexlink.vehicle.commands import CommandHandler
 from hexlink.vehicle.failure_injection import FailureInjected
 from hexlink.vehicle.fence_guard import FenceGuard
+from hexlink.vehicle.follow_me import FOLLOW_MESSAGES, FollowMe
 from hexlink.vehicle.guided import Guided
 from hexlink.vehicle.land_detector import LandDetector
 from hexlink.vehicle.link_loss import LinkLossMonitor
 from hexlink.vehicle.log_transfer import LOG_MESSAGES, LogStore
 from hexlink.vehicle.maintenance import Maintenance
+from hexlink.vehicle.manual import MANUAL_MESSAGES, ManualControl
 from hexlink.vehicle.mission_progress import MissionProgress
 from hexlink.vehicle.modes import custom_mode_of
 from hexlink.vehicle.navigation_health import NavigationHealth
@@ -69,7 +71,8 @@ _MISSION_MESSAGES = frozenset({
 _PARAM_MESSAGES = frozenset({"PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"})
 
 HANDLED_MESSAGES = _MISSION_MESSAGES | _PARAM_MESSAGES | frozenset({
-    "HEARTBEAT", "COMMAND_LONG", "COMMAND_INT", "SET_MODE", "PING"}) | SETPOINT_MESSAGES | LOG_MESSAGES
+    "HEARTBEAT", "COMMAND_LONG", "COMMAND_INT", "SET_MODE", "PING", "SET_HOME_POSITION"}) | (
+    SETPOINT_MESSAGES | LOG_MESSAGES | MANUAL_MESSAGES | FOLLOW_MESSAGES)
 """Every message type :meth:`Vehicle.handle` acts on (a link may decode only these)."""
 
 
@@ -164,6 +167,11 @@ class Vehicle(RunnerCommands):
         self._maintenance = Maintenance(system_id, component_id, self._commander, self._commands, self._watch,
                                         self._land, self._outbox, lambda: self._reporter.now_s)
         self._battery = BatteryGuard(self.params, self._commander, self._land, self._outbox)
+        clocks = (lambda: self._reporter.now_s, lambda: self._gcs_s)
+        self._manual = ManualControl(system_id, self.params, self._commander, self._navigator, self._watch,
+                                     self._land, self._outbox, clocks)
+        self._follow = FollowMe(self.params, self._commander, self._navigator, self._watch, self._land,
+                                self._outbox, clocks)
 
     # == read-only state ==================================================================
 
@@ -273,6 +281,12 @@ class Vehicle(RunnerCommands):
             self._commands.on_set_mode(msg)
         elif kind in SETPOINT_MESSAGES:
             self._guided.on_setpoint(msg, now_s)
+        elif kind in MANUAL_MESSAGES:
+            self._manual.on_message(msg, gcs)  # the sticks' age is a person's: wall time
+        elif kind in FOLLOW_MESSAGES:
+            self._follow.on_message(msg, gcs)
+        elif kind == "SET_HOME_POSITION":
+            self._commands.on_set_home_position(msg)
         elif kind in LOG_MESSAGES:
             self._maintenance.on_log_message(msg)
         elif kind == "PING" and msg.target_system == 0:
@@ -294,6 +308,7 @@ class Vehicle(RunnerCommands):
         self._on_transfer_events()
         self._check_link(gcs)
         self._guided.tick(gcs)
+        self._manual.tick(gcs)
         self._maintenance.tick()
         self._outbox.extend(self._reporter.due(gcs))
         return self._drain()
@@ -319,6 +334,8 @@ class Vehicle(RunnerCommands):
             if breach_mode is not None:
                 self._commander.set_mode(breach_mode)
             self._guided.follow(now_s)
+            self._manual.follow(now_s)
+            self._follow.follow(now_s)
         else:
             self._outbox.note(self._watch.reject("the vehicle state is missing or not finite"))
         self._maintenance.observe(state if self._watch.valid else None, now_s)
@@ -389,7 +406,8 @@ class Vehicle(RunnerCommands):
             home=self._navigator.home, armable=self._commander.arming_problem() is None,
             rotor_failure_mode=self._rotor_failure_mode,
             geofence=(self._fence.present, self._fence.healthy),
-            failsafe_state=self._navigation.failsafe_state, battery=battery, battery_charge=charge)
+            failsafe_state=self._navigation.failsafe_state, battery=battery, battery_charge=charge,
+            home_ned_m=self._navigator.home_ned_m)
 
     def _drain(self) -> list:
         """What the parts said in this call, then the on-change telemetry."""

@@ -7,6 +7,17 @@ the navigator (a return goes to the nearest of them and home), checks every acce
 state against the fence (:class:`~hexlink.vehicle.geofence.GeofenceMonitor`) and says what
 SYS_STATUS reports: a geofence present only when there is one (a shape, or a
 ``GF_MAX_HOR_DIST``/``GF_MAX_VER_DIST`` limit), healthy unless breached.
+
+The fence's return point (MAV_CMD_NAV_FENCE_RETURN_POINT, a .plan's ``breachReturn``) is
+where a breach with ``GF_ACTION`` 3 (return) returns to, instead of home and the rally
+points: the return climbs to ``RTL_RETURN_ALT`` if lower, flies there level and lands there,
+as a return to a rally point does. Only that return: any other (a command, a failsafe)
+goes home or to the nearest rally point. PX4 keeps the item in the fence it stores and
+reads back, but its breach return is an ordinary RTL to home or a rally point (its
+geofence loader skips the return point). MAVLink's common.xml defines the point as the
+fence's return point and adds that rally points, where supported, "should be used
+instead": hexlink takes the point a fence gives as the more specific instruction, and a
+fence without one returns to the rally points as before.
 """
 
 from __future__ import annotations
@@ -79,6 +90,11 @@ class FenceGuard:
             return None
         if event.action == "none":
             return None
-        self._outbox.say(event.text, mavlink2.MAV_SEVERITY_CRITICAL)
         target = _MODES.get(event.action)
+        text = event.text
+        point = self.fence.return_point
+        if target == Mode.RTL and target != mode and point is not None:
+            self._navigator.breach_return_ned_m = point  # the return flies there (module docstring)
+            text += " to the fence's return point"
+        self._outbox.say(text, mavlink2.MAV_SEVERITY_CRITICAL)
         return None if target is None or target == mode else target

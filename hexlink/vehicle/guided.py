@@ -58,6 +58,7 @@ from hexlink.mission_flow import cap_vertical_speed
 from hexlink.params import Params
 from hexlink.vehicle.commander import Commander, Outcome
 from hexlink.vehicle.land_detector import LandDetector
+from hexlink.vehicle.loss_action import take_loss_action
 from hexlink.vehicle.modes import Mode
 from hexlink.vehicle.navigator import Navigator
 from hexlink.vehicle.offboard import Offboard, loss_mode
@@ -176,20 +177,9 @@ class Guided:
         return self.offboard.target(self._reporter.now_s, self._watch.position_ned_m)
 
     def _on_loss(self) -> None:
-        commander = self._commander
         loss_s = self._params.offboard_loss_timeout_s
-        action = loss_mode(self._params.offboard_loss_action) if commander.armed else "hold"
-        self._outbox.say(f"Offboard setpoints lost for {loss_s:g} s: "
-                         + {"return": "returning", "land": "landing", "hold": "holding",
-                            "disarm": "disarming"}[action], mavlink2.MAV_SEVERITY_CRITICAL)
-        if action == "disarm":
-            commander.disarm(force=True, text="Offboard loss: disarmed")
-            commander.set_mode(Mode.LOITER)
-            return
-        mode = {"return": Mode.RTL, "land": Mode.LAND, "hold": Mode.LOITER}[action]
-        refused = commander.set_mode(mode).reason
-        if refused is not None and mode != Mode.LOITER:
-            commander.set_mode(Mode.LOITER)  # a return or landing refused: hold, at least
+        take_loss_action(self._commander, self._outbox, loss_mode(self._params.offboard_loss_action),
+                         f"Offboard setpoints lost for {loss_s:g} s", "Offboard loss: disarmed")
 
     # -- the guided commands ---------------------------------------------------------------
 

@@ -93,6 +93,14 @@ class Navigator:
         """Rally points about the local origin: a return goes to the nearest of them and home."""
         self.offboard_target: Callable[[], Waypoint | None] = lambda: None
         """The OFFBOARD target now (:mod:`hexlink.vehicle.guided` sets it)."""
+        self.carrots: dict[str, Callable[[], Waypoint | None]] = {}
+        """Per mode flown as a moving target (POSCTL, ALTCTL: :mod:`hexlink.vehicle.manual`;
+        AUTO.FOLLOW_TARGET: :mod:`hexlink.vehicle.follow_me`), its target now; None: nothing
+        to fly yet (idle on the ground, else a hold where the vehicle is)."""
+        self.breach_return_ned_m: tuple[float, float, float] | None = None
+        """Where the next return goes instead of home and the rally points (a geofence
+        breach's return point, :mod:`hexlink.vehicle.fence_guard`); the next plan made
+        forgets it, whatever its mode."""
         self.mission_speed_mps: float | None = None
         """DO_CHANGE_SPEED's (the command's) speed of the mission's horizontal legs; None: theirs.
         A mission started again or replaced forgets it."""
@@ -209,6 +217,7 @@ class Navigator:
 
     def fly_mode(self, mode: str, armed: bool) -> str | None:
         """Set the plan for ``mode``, from where the vehicle is (idle when disarmed)."""
+        breach_return, self.breach_return_ned_m = self.breach_return_ned_m, None
         if not armed:
             self._set_plan(PlanKind.IDLE, armed)
             return None
@@ -224,19 +233,38 @@ class Navigator:
             self._set_plan(PlanKind.TAKEOFF, armed, takeoff_plan(
                 position, self.takeoff_altitude_m, self._nav()))
         elif mode == Mode.RTL:
-            self._set_plan(PlanKind.RETURN, armed, return_plan_to(
-                position, self.return_destination(position), self._nav()))
+            destination = breach_return if breach_return is not None else self.return_destination(position)
+            self._set_plan(PlanKind.RETURN, armed, return_plan_to(position, destination, self._nav()))
         elif mode == Mode.LAND:
             self._set_plan(PlanKind.LAND, armed, land_plan(position, self._nav()))
         elif mode == Mode.OFFBOARD:
             target = self.offboard_target()
             self._set_plan(PlanKind.OFFBOARD, armed, (target,) if target is not None
                            else hold_plan(position, self._nav()))
+        elif mode in self.carrots:
+            target = self.carrots[mode]()
+            if target is None and self._land.on_ground:
+                self._set_plan(PlanKind.IDLE, armed)
+            else:
+                self._set_plan(PlanKind.OFFBOARD, armed, (target,) if target is not None
+                               else hold_plan(position, self._nav()))
         return None
 
     def fly_offboard(self, armed: bool, target: Waypoint) -> None:
-        """OFFBOARD's target moved: a new OFFBOARD plan (the runner retargets its controller)."""
+        """A moving target moved (OFFBOARD's, or a carrot's: :attr:`carrots`): a new plan of
+        kind OFFBOARD (the runner retargets its controller)."""
         self._set_plan(PlanKind.OFFBOARD, armed, (target,))
+
+    def move_home(self, north_m: float, east_m: float, text: str) -> None:
+        """Returns go to (``north_m``, ``east_m``) on the ground from now on (DO_SET_HOME as a
+        mission item or a command, SET_HOME_POSITION); the local origin stays. Says ``text``."""
+        self.home_ned_m = (float(north_m), float(east_m), 0.0)
+        self._outbox.say(text)
+
+    def move_home_here(self, text: str) -> None:
+        """:meth:`move_home` to below the vehicle."""
+        north, east, _ = self._watch.position_ned_m
+        self.move_home(north, east, text)
 
     def steer(self, armed: bool, waypoints: Sequence[Waypoint]) -> None:
         """A hold somewhere else (DO_REPOSITION, DO_ORBIT): fly ``waypoints``, then hold."""
@@ -355,12 +383,10 @@ class Navigator:
         if item.command != MAV_CMD_DO_SET_HOME:
             return
         if item.param1 == 1.0:
-            here = self._watch.position_ned_m
-            self.home_ned_m = (here[0], here[1], 0.0)
+            self.move_home_here(f"Mission item {seq}: home moved")
         else:
             north, east, _ = item_position_ned(item, self._home)
-            self.home_ned_m = (north, east, 0.0)
-        self._outbox.say(f"Mission item {seq}: home moved")
+            self.move_home(north, east, f"Mission item {seq}: home moved")
 
     def _finish_mission(self, armed: bool) -> str | None:
         """The last item is done: land there if the mission ends on the ground (staying in

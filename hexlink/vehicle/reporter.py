@@ -56,6 +56,7 @@ class Status(NamedTuple):
     failsafe_state: int = 0  # MAV_STATE of a latched navigation failsafe (CRITICAL, EMERGENCY), 0 none
     battery: BatteryReading | None = None  # the battery in force (hexlink.vehicle.battery_monitor), None unknown
     battery_charge: int = 0  # its MAV_BATTERY_CHARGE_STATE
+    home_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the home returns go to, about the origin
 
 
 def landed_state(*, state_valid: bool, on_ground: bool, armed: bool, climbing: bool,
@@ -202,7 +203,7 @@ class Reporter:
         if msg_id == telemetry.MSG_MISSION_CURRENT:
             return self._mission_current(status)
         if msg_id == telemetry.MSG_HOME_POSITION:
-            return telemetry.home_position(status.home, self._boot_ms() * 1000)
+            return telemetry.home_position(status.home, self._boot_ms() * 1000, status.home_ned_m)
         if msg_id in (telemetry.MSG_ACTUATOR_OUTPUT_STATUS, telemetry.MSG_SERVO_OUTPUT_RAW):
             outputs = self._outputs(zero_thrust)
             if outputs is None:
