@@ -13,8 +13,9 @@ the rules it flies by).
   target it climbs to the follow height first.
 - Reports are timed on the ground-station clock (the target moves in the world a person
   walks in: wall time in the pair, README "Time"); the vehicle's point moves on sim time.
-- A report that is ignored says why in a STATUSTEXT, at most every
-  :data:`~hexlink.vehicle.offboard.NOTE_PERIOD_S`.
+- A report farther from home than ``MIS_DIST_1WP`` is ignored, as DO_REPOSITION's point
+  is refused there (:mod:`hexlink.vehicle.guided`). A report that is ignored says why in a
+  STATUSTEXT, at most every :data:`~hexlink.vehicle.offboard.NOTE_PERIOD_S`.
 """
 
 from __future__ import annotations
@@ -84,6 +85,10 @@ class FollowMe:
             fix = target_fix(msg, self._navigator.home)
         except (TypeError, ValueError, OverflowError):
             fix = "its fields cannot be read"
+        limit = self._params.feasibility_limits().first_waypoint_max_m
+        if not isinstance(fix, str) and limit > 0.0 and math.hypot(*fix.position_ned_m[:2]) > limit:
+            fix = (f"it is {math.hypot(*fix.position_ned_m[:2]):.0f} m from home, beyond MIS_DIST_1WP "
+                   f"({limit:g} m)")
         if isinstance(fix, str):
             self.ignored += 1
             if gcs_s - self._last_note_s >= NOTE_PERIOD_S or gcs_s < self._last_note_s:

@@ -20,7 +20,8 @@ the last estimate towards the one reported by the weight ``1 - FLW_TGT_RS`` (at 
 PX4's sense of the parameter); the velocity is the reported one blended the same way, or,
 without one, follows the residual with the matching gain ``w^2 / (2 - w)`` over the time
 between reports. Between reports the position is extrapolated with the velocity. Reports
-older than :data:`STALE_S` (PX4's 3 s) mean the target is lost; the next one starts afresh.
+older than :data:`STALE_S` (PX4's 3 s) mean the target is lost; the next one starts afresh,
+and so does one that lands :data:`JUMP_M` beyond where the target could have gone.
 
 Where to fly (:class:`FollowGeometry`)
 --------------------------------------
@@ -54,6 +55,7 @@ from hexlink.vehicle.sticks import BRAKE_MPS2, TARGET_RADIUS_M
 __all__ = [
     "CLIMB_FIRST_M",
     "FOLLOW_LAG_S",
+    "JUMP_M",
     "MIN_WEIGHT",
     "MOVING_MPS",
     "STALE_S",
@@ -71,6 +73,9 @@ MIN_WEIGHT = 0.05
 MOVING_MPS = 0.3
 """The target's course is known above this speed (m/s): PX4 takes 0.1 m/s from its
 filter; ours is estimated from reports a second apart and needs the margin."""
+JUMP_M = 100.0
+"""A report this far (m) beyond where the target could have gone restarts the estimate
+from it: a target that jumped (a new sender, a wild fix) is not blended with the old one."""
 CLIMB_FIRST_M = 3.0
 """Horizontal following waits while the vehicle is this far (m) off the follow height."""
 FOLLOW_LAG_S = 0.55
@@ -132,7 +137,8 @@ class TargetEstimator:
     def update(self, fix: TargetFix, time_s: float, responsiveness: float) -> None:
         """Take a report at ``time_s`` with FLW_TGT_RS = ``responsiveness``."""
         z, v_m = fix.position_ned_m, fix.velocity_ned_mps
-        if self.time_s is None or self.age_s(time_s) > STALE_S or time_s < self.time_s:
+        if (self.time_s is None or self.age_s(time_s) > STALE_S or time_s < self.time_s
+                or math.dist(self._p, z) > JUMP_M + _MAX_SPEED_MPS * self.age_s(time_s)):
             self._p = list(z)
             self._v = list(v_m) if v_m is not None else [0.0, 0.0, 0.0]
             self.time_s = time_s
