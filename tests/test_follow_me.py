@@ -100,7 +100,8 @@ def test_the_estimate_tracks_a_moving_target_from_positions_a_second_apart():
     position, velocity = estimator.estimate(7.5)
     assert velocity == pytest.approx((0.0, 1.5, 0.0), abs=0.05)
     assert position == pytest.approx((0.0, 1.5 * 7.5, 0.0), abs=0.1)  # extrapolated between reports
-    assert estimator.estimate(7.0 + STALE_S + 0.1) is None  # lost after 3 s
+    estimator.update(TargetFix((500.0, 0.0, 0.0), None), 8.0, 0.1)  # a jump: afresh
+    assert estimator.estimate(8.0) == ((500.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
 
 def test_responsiveness_zero_takes_each_report_and_one_smooths_most():

@@ -24,6 +24,8 @@ from hexlink.vehicle.manual import rc_loss_action
 from hexlink.vehicle.sticks import (
     BRAKE_MPS2,
     LEASH_M,
+    STOP_LEAD_M,
+    STOP_RAMP_S,
     ManualCarrot,
     ManualCommand,
     StickSettings,
@@ -129,13 +131,15 @@ def test_posctl_carrot_moves_at_the_command_on_a_leash_and_holds_where_the_vehic
     assert wp.position_ned_m[0] == pytest.approx(1.0, abs=0.01) and wp.speed_mps == 2.0
     wp = _carrot_run(carrot, north, 5.0)
     assert wp.position_ned_m[0] == pytest.approx(4.0 / (2 * BRAKE_MPS2) + LEASH_M)
-    # Centred with the vehicle moving north at 2 m/s at 5 m: held where it can stop.
+    # Centred with the vehicle moving north at 2 m/s at 5 m: held where it can stop, with
+    # room for the reference's ramp and lead.
+    stop = 5.0 + 2.0 * (2.0 / (2 * BRAKE_MPS2) + STOP_RAMP_S) + STOP_LEAD_M
     wp = _carrot_run(carrot, still, 1.0, position=(5.0, 0.0, -10.0), velocity=(2.0, 0.0, 0.0))
-    assert wp.position_ned_m == pytest.approx((5.0 + 4.0 / (2 * BRAKE_MPS2), 0.0, -10.0))
+    assert wp.position_ned_m == pytest.approx((stop, 0.0, -10.0))
     assert wp.speed_mps is None
     # And it stays there whatever pushes the vehicle (a hold).
     wp = _carrot_run(carrot, still, 1.0, position=(9.0, 3.0, -10.0))
-    assert wp.position_ned_m == pytest.approx((5.0 + 4.0 / (2 * BRAKE_MPS2), 0.0, -10.0))
+    assert wp.position_ned_m == pytest.approx((stop, 0.0, -10.0))
 
 
 def test_altctl_carrot_follows_the_vehicle_so_nothing_holds_the_position():

@@ -284,7 +284,7 @@ class Vehicle(RunnerCommands):
         elif kind in MANUAL_MESSAGES:
             self._manual.on_message(msg, gcs)  # the sticks' age is a person's: wall time
         elif kind in FOLLOW_MESSAGES:
-            self._follow.on_message(msg, gcs)
+            self._follow.on_message(msg, now_s, gcs)
         elif kind == "SET_HOME_POSITION":
             self._commands.on_set_home_position(msg)
         elif kind in LOG_MESSAGES:

@@ -11,8 +11,11 @@ the rules it flies by).
   it is, saying so once ("Follow target lost: holding"), and follows again, saying so, at
   the next report. Disarmed, or on the ground without a target, the plan is idle; with a
   target it climbs to the follow height first.
-- Reports are timed on the ground-station clock (the target moves in the world a person
-  walks in: wall time in the pair, README "Time"); the vehicle's point moves on sim time.
+- Timing (README, "Time"): whether the target is lost is a ground station's silence, on
+  the ground-station clock (wall time in the pair); the track itself is kept on sim time,
+  with the flight, so that the target's speed and the lead that keeps up with it are what
+  the vehicle flies (at ``--speed 4`` a target walking 2 m/s of wall time moves 0.5 m/s of
+  sim time).
 - A report farther from home than ``MIS_DIST_1WP`` is ignored, as DO_REPOSITION's point
   is refused there (:mod:`hexlink.vehicle.guided`). A report that is ignored says why in a
   STATUSTEXT, at most every :data:`~hexlink.vehicle.offboard.NOTE_PERIOD_S`.
@@ -30,6 +33,7 @@ from hexlink.flight_plan import PlanKind, Waypoint
 from hexlink.params import Params
 from hexlink.vehicle.commander import Commander
 from hexlink.vehicle.follow_target import (
+    STALE_S,
     FollowGeometry,
     FollowSettings,
     TargetEstimator,
@@ -71,6 +75,8 @@ class FollowMe:
         self._outbox = outbox
         self._now, self._gcs_now = clocks
         self.estimator = TargetEstimator()
+        self.last_report_s: float | None = None
+        """Ground-station time of the last report taken; None before the first."""
         self._geometry = FollowGeometry()
         self.taken = 0
         self.ignored = 0
@@ -79,8 +85,9 @@ class FollowMe:
         self._hold: Waypoint | None = None  # where the vehicle holds without a target
         navigator.carrots[Mode.FOLLOW_TARGET] = self._target
 
-    def on_message(self, msg: Any, gcs_s: float) -> bool:
-        """One FOLLOW_TARGET at ground-station time ``gcs_s``; True if it was taken."""
+    def on_message(self, msg: Any, now_s: float, gcs_s: float) -> bool:
+        """One FOLLOW_TARGET at sim time ``now_s``, ground-station time ``gcs_s``; True if
+        it was taken."""
         try:
             fix = target_fix(msg, self._navigator.home)
         except (TypeError, ValueError, OverflowError):
@@ -95,9 +102,16 @@ class FollowMe:
                 self._last_note_s = gcs_s
                 self._outbox.say(f"FOLLOW_TARGET ignored: {fix}", mavlink2.MAV_SEVERITY_WARNING)
             return False
-        self.estimator.update(fix, gcs_s, self._params.get("FLW_TGT_RS"))
+        if self._lost(gcs_s):
+            self.estimator.reset()  # a target found again starts afresh
+        self.estimator.update(fix, now_s, self._params.get("FLW_TGT_RS"))
+        self.last_report_s = gcs_s
         self.taken += 1
         return True
+
+    def _lost(self, gcs_s: float) -> bool:
+        """No target, or none reported for STALE_S of the ground-station clock."""
+        return self.last_report_s is None or not 0.0 <= gcs_s - self.last_report_s <= STALE_S
 
     def follow(self, now_s: float) -> None:
         """Move the point after each state in AUTO.FOLLOW_TARGET (armed): a new plan when it
@@ -130,10 +144,10 @@ class FollowMe:
             self._flying = True
             self._geometry.reset()
             self._hold = None
-            if self.estimator.estimate(self._gcs_now()) is None:
+            if self._lost(self._gcs_now()):
                 self._outbox.say("Follow Me: no target yet, holding")
                 self._hold = self._hold_here(state.position_ned_m)
-        estimate = self.estimator.estimate(self._gcs_now())
+        estimate = None if self._lost(self._gcs_now()) else self.estimator.estimate(self._now())
         if estimate is None:
             if self._hold is None:
                 self._outbox.say("Follow target lost: holding", mavlink2.MAV_SEVERITY_WARNING)

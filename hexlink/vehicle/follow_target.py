@@ -19,9 +19,12 @@ the last estimate towards the one reported by the weight ``1 - FLW_TGT_RS`` (at 
 :data:`MIN_WEIGHT`: 0 takes each report as it is, larger values smooth more and lag more,
 PX4's sense of the parameter); the velocity is the reported one blended the same way, or,
 without one, follows the residual with the matching gain ``w^2 / (2 - w)`` over the time
-between reports. Between reports the position is extrapolated with the velocity. Reports
-older than :data:`STALE_S` (PX4's 3 s) mean the target is lost; the next one starts afresh,
-and so does one that lands :data:`JUMP_M` beyond where the target could have gone.
+between reports. Between reports the position is extrapolated with the velocity. A report
+that lands :data:`JUMP_M` beyond where the target could have gone starts afresh. The track
+is kept on the vehicle's clock (sim time), so that the target's speed is the one the
+vehicle has to fly; no report for :data:`STALE_S` (PX4's 3 s) of the ground-station clock
+means the target is lost (:mod:`hexlink.vehicle.follow_me` judges it), and the next report
+starts afresh.
 
 Where to fly (:class:`FollowGeometry`)
 --------------------------------------
@@ -67,7 +70,7 @@ __all__ = [
 ]
 
 STALE_S = 3.0
-"""Reports older than this (s) mean the target is lost (PX4's TargetEstimator: 3 s)."""
+"""No report for this long (s) means the target is lost (PX4's TargetEstimator: 3 s)."""
 MIN_WEIGHT = 0.05
 """Smallest weight a report gets (FLW_TGT_RS = 1 still follows, slowly)."""
 MOVING_MPS = 0.3
@@ -123,12 +126,17 @@ def target_fix(msg: Any, home: tuple[float, float, float]) -> TargetFix | str:
 
 
 class TargetEstimator:
-    """The target's track from its reports (module docstring, "The estimate")."""
+    """The target's track from its reports (module docstring, "The estimate"), on one clock
+    (the vehicle's: sim time); when the target counts as lost is the caller's to say."""
 
     def __init__(self) -> None:
         self.time_s: float | None = None  # of the last report taken; None: no target
         self._p = [0.0, 0.0, 0.0]
         self._v = [0.0, 0.0, 0.0]
+
+    def reset(self) -> None:
+        """Forget the target: the next report starts afresh."""
+        self.time_s = None
 
     def age_s(self, time_s: float) -> float:
         """Seconds since the last report (inf without one)."""
@@ -137,7 +145,7 @@ class TargetEstimator:
     def update(self, fix: TargetFix, time_s: float, responsiveness: float) -> None:
         """Take a report at ``time_s`` with FLW_TGT_RS = ``responsiveness``."""
         z, v_m = fix.position_ned_m, fix.velocity_ned_mps
-        if (self.time_s is None or self.age_s(time_s) > STALE_S or time_s < self.time_s
+        if (self.time_s is None or time_s < self.time_s
                 or math.dist(self._p, z) > JUMP_M + _MAX_SPEED_MPS * self.age_s(time_s)):
             self._p = list(z)
             self._v = list(v_m) if v_m is not None else [0.0, 0.0, 0.0]
@@ -161,8 +169,8 @@ class TargetEstimator:
         self.time_s = time_s
 
     def estimate(self, time_s: float) -> tuple[Vec3, Vec3] | None:
-        """(position, velocity) NED at ``time_s``, or None without a target or when it is lost."""
-        if self.time_s is None or self.age_s(time_s) > STALE_S:
+        """(position, velocity) NED at ``time_s``, or None without a target."""
+        if self.time_s is None:
             return None
         tau = self.age_s(time_s)
         p = (self._p[0] + self._v[0] * tau, self._p[1] + self._v[1] * tau, self._p[2] + self._v[2] * tau)

@@ -39,8 +39,10 @@ unchanged in law (as OFFBOARD's carrot, :mod:`hexlink.vehicle.setpoints`):
   within a leash of ``v^2 / (2 BRAKE) + LEASH`` of the vehicle (:data:`BRAKE_MPS2`,
   :data:`LEASH_M`): the distance the loop needs to brake from that speed, so it can fly it,
   and no more, so a target the vehicle cannot follow does not run away. Centring the stick
-  puts the target where the vehicle stops from its speed at ``BRAKE`` and holds it there:
-  a position hold, whatever pushes the vehicle (the wind).
+  puts the target where the vehicle can stop from its speed at ``BRAKE`` (with room for the
+  loop's reference, which leads the vehicle: :data:`STOP_RAMP_S`, :data:`STOP_LEAD_M`;
+  vertically :data:`STOP_LEAD_Z_M`) and
+  holds it there: a position hold, whatever pushes the vehicle (the wind).
 - Horizontal, ALTCTL: no position is held. The target is re-anchored at the vehicle at
   every update, pushed ahead by the tilt's acceleration over :data:`ALTITUDE_LEAD_S`
   (``a T^2 / 2``); with the sticks centred it is where the vehicle is, so the loop only
@@ -72,6 +74,9 @@ __all__ = [
     "BRAKE_Z_MPS2",
     "LEASH_M",
     "LEASH_Z_M",
+    "STOP_LEAD_M",
+    "STOP_LEAD_Z_M",
+    "STOP_RAMP_S",
     "TARGET_RADIUS_M",
     "YAW_LEAD_RAD",
     "ManualCarrot",
@@ -93,6 +98,16 @@ LEASH_M = 1.0
 """Horizontal lead of a moving target beyond the braking distance (m)."""
 LEASH_Z_M = 0.5
 """The same vertically (m)."""
+STOP_RAMP_S = 0.85
+"""A centred stick's hold point allows this long (s) at the speed for the loop's
+deceleration to ramp up: from its full acceleration to braking, the path loop's
+(1.75 + 1.2) m/s^2 at its 3.5 m/s^3 take 0.84 s (a stick released while the vehicle still
+speeds up; at a steady speed it stops somewhat short of the point and flies on to it)..."""
+STOP_LEAD_M = 1.0
+"""... and this far (m, at 1 m/s and faster) for its reference's lead on the vehicle (its
+``max_lag_m``): a hold point the reference has already passed is flown back to at speed."""
+STOP_LEAD_Z_M = 0.2
+"""The same vertically, where the loop is 4.5 times stiffer and its reference leads less (m)."""
 ALTITUDE_LEAD_S = 1.0
 """ALTCTL: the tilt's acceleration pushes the target ``a T^2 / 2`` ahead (s)."""
 YAW_LEAD_RAD = 0.5
@@ -211,9 +226,12 @@ def altitude_command(sticks: Sticks, heading_rad: float, settings: StickSettings
     return ManualCommand((an, ae), down, yaw_rate, True)
 
 
-def _stop_point(position: float, velocity: float, brake: float) -> float:
-    """Where an axis moving at ``velocity`` stops at ``brake``."""
-    return position + velocity * abs(velocity) / (2.0 * brake)
+def _stop_point(position: float, velocity: float, brake: float, lead_m: float) -> float:
+    """Where an axis moving at ``velocity`` can stop at ``brake``, with room for the loop's
+    reference: its jerk-limited ramp to ``brake`` and its lead ``lead_m`` on the vehicle."""
+    speed = abs(velocity)
+    return position + math.copysign(speed * (speed / (2.0 * brake) + STOP_RAMP_S) + min(speed, 1.0) * lead_m,
+                                    velocity)
 
 
 class ManualCarrot:
@@ -274,8 +292,8 @@ class ManualCarrot:
             self._moving_xy = True
             return speed
         if self._moving_xy:  # just centred: stop where the vehicle can, and hold there
-            self._ne = (_stop_point(here[0], velocity[0], BRAKE_MPS2),
-                        _stop_point(here[1], velocity[1], BRAKE_MPS2))
+            self._ne = (_stop_point(here[0], velocity[0], BRAKE_MPS2, STOP_LEAD_M),
+                        _stop_point(here[1], velocity[1], BRAKE_MPS2, STOP_LEAD_M))
             self._moving_xy = False
         return 0.0
 
@@ -288,7 +306,7 @@ class ManualCarrot:
             self._moving_z = True
             return abs(down_mps)
         if self._moving_z:
-            self._down = min(_stop_point(here, velocity, BRAKE_Z_MPS2), 0.0)
+            self._down = min(_stop_point(here, velocity, BRAKE_Z_MPS2, STOP_LEAD_Z_M), 0.0)
             self._moving_z = False
         return 0.0
 
