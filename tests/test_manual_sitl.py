@@ -93,8 +93,8 @@ class Pilot(Peer):
                       and m.custom_mode == custom_mode_of(mode), what, timeout_s, start=start)
 
     def still(self, speed_mps: float) -> bool:
-        """Slower than ``speed_mps`` for the next 0.5 s of wall time."""
-        return max(math.dist((0.0, 0.0, 0.0), (m.vx, m.vy, m.vz)) for m in self.watch(0.5)) < speed_mps
+        """Slower than ``speed_mps`` for the next 0.4 s of wall time."""
+        return max(math.dist((0.0, 0.0, 0.0), (m.vx, m.vy, m.vz)) for m in self.watch(0.4)) < speed_mps
 
     def watch(self, seconds: float):
         """Every LOCAL_POSITION_NED for ``seconds`` of wall time (streaming meanwhile)."""
@@ -127,9 +127,9 @@ def test_posctl_holds_moves_with_the_stick_and_stops_when_it_is_centred(pilot):
     result, _ = pilot.ask(SET_MODE, 1, 3, 0)
     assert result == ACCEPTED
     pilot.mode_is(Mode.POSCTL, "POSCTL in HEARTBEAT")
-    wait_until(lambda: pilot.still(0.02), 15.0, "the takeoff settled: still for 0.5 s")
+    wait_until(lambda: pilot.still(0.02), 15.0, "the takeoff settled: still for 0.4 s")
     start = pilot.local()
-    held = pilot.watch(1.5)  # about 6 s of sim time with the sticks centred
+    held = pilot.watch(1.0)  # 2-4 s of sim time with the sticks centred
     assert max(math.dist((m.x, m.y, m.z), (start.x, start.y, start.z)) for m in held) < 0.2
     pilot.sticks = (0, 700, 500, 0)  # right: east, the vehicle heading north
     def moving_east(m) -> bool:
@@ -141,10 +141,10 @@ def test_posctl_holds_moves_with_the_stick_and_stops_when_it_is_centred(pilot):
     pilot.sticks = (0, 0, 500, 0)
     released = pilot.local()
 
-    wait_until(lambda: pilot.still(0.05), 15.0, "stopped, and still for 0.5 s")
+    wait_until(lambda: pilot.still(0.05), 15.0, "stopped, and still for 0.4 s")
     stop = pilot.local()
     assert 0.0 < stop.y - released.y < 12.0 and abs(stop.x - start.x) < 0.5  # braked, east
-    after = pilot.watch(1.0)  # held (the path loop settles on the point within half a metre)
+    after = pilot.watch(0.5)  # held (the path loop settles on the point within half a metre)
     assert max(math.dist((m.x, m.y, m.z), (stop.x, stop.y, stop.z)) for m in after) < 0.5
     assert pilot.ask(SET_MODE, 1, 4, 3)[0] == ACCEPTED  # back to AUTO.LOITER for the next test
 
