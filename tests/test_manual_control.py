@@ -305,3 +305,43 @@ def test_manual_control_never_raises_wedges_or_flies_nan(kind, mode, messages, s
     assert rig.result(cmd(SET_MODE, 1, 4, 3)) == ACCEPTED  # AUTO.LOITER
     rig.send(stick())
     assert rig.result(cmd(SET_MODE, *POSCTL)) == ACCEPTED
+
+
+# -- the two clocks (README, "Time") ---------------------------------------------------------
+
+
+class _TwoClocks:
+    """A vehicle driven with sim time and the ground-station clock apart, as in the pair."""
+
+    def __init__(self) -> None:
+        from hexlink.vehicle import Vehicle
+
+        self.v = Vehicle("planar-hex")
+        self.sim = self.wall = 0.0
+
+    def step(self, dt_sim, dt_wall, msg=None):
+        self.sim, self.wall = self.sim + dt_sim, self.wall + dt_wall
+        out = [] if msg is None else self.v.handle(msg, self.sim, gcs_s=self.wall)
+        out += self.v.observe(AIR, [9.8] * 6, None, self.sim, gcs_s=self.wall)
+        return out + self.v.tick(self.sim, gcs_s=self.wall)
+
+
+@pytest.mark.parametrize("stream", ["sticks", "setpoints"])
+def test_the_sticks_age_and_the_offboard_streams_age_are_on_the_ground_station_clock(stream):
+    """In the pair sim time runs at any pace against the wall: at 10x, 0.3 of a timeout of
+    a station's silence is 3 s of sim time and no loss; 1.1 of it is, whatever sim time says."""
+    from offboard_rig import local_ned
+
+    rig = _TwoClocks()
+    rig.step(100.0, 25.0)  # a pair at 4x, 100 s into its run
+    rig.step(0.01, 0.01, cmd(ARM, 1))
+    rig.step(0.01, 0.01, stick() if stream == "sticks" else local_ned(0.0, 0.0, -10.0))
+    entry = cmd(SET_MODE, *POSCTL) if stream == "sticks" else cmd(SET_MODE, 1, 6, 0)
+    assert of_type(rig.step(0.01, 0.01, entry), "COMMAND_ACK")[0].result == ACCEPTED
+    timeout = {"sticks": 0.5, "setpoints": 1.0}[stream]  # COM_RC_LOSS_T, COM_OF_LOSS_T
+    for _ in range(3):
+        rig.step(1.0, 0.1 * timeout)  # 3 s of sim time, 0.3 of the timeout on the wall
+    assert rig.v.mode in (Mode.POSCTL, Mode.OFFBOARD)
+    for _ in range(8):
+        rig.step(0.01, 0.1 * timeout)  # 1.1 of the timeout on the wall
+    assert rig.v.mode == Mode.RTL

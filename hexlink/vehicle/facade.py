@@ -168,6 +168,7 @@ class Vehicle(RunnerCommands):
                                         self._land, self._outbox, lambda: self._reporter.now_s)
         self._battery = BatteryGuard(self.params, self._commander, self._land, self._outbox)
         clocks = (lambda: self._reporter.now_s, lambda: self._gcs_s)
+        self._guided.gcs_clock = clocks[1]
         self._manual = ManualControl(system_id, self.params, self._commander, self._navigator, self._watch,
                                      self._land, self._outbox, clocks)
         self._follow = FollowMe(self.params, self._commander, self._navigator, self._watch, self._land,
@@ -280,7 +281,7 @@ class Vehicle(RunnerCommands):
         elif kind == "SET_MODE":
             self._commands.on_set_mode(msg)
         elif kind in SETPOINT_MESSAGES:
-            self._guided.on_setpoint(msg, now_s)
+            self._guided.on_setpoint(msg, now_s, gcs)  # the stream's age is the station's
         elif kind in MANUAL_MESSAGES:
             self._manual.on_message(msg, gcs)  # the sticks' age is a person's: wall time
         elif kind in FOLLOW_MESSAGES:

@@ -48,6 +48,7 @@ Rules
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -138,16 +139,19 @@ class Guided:
         self._steered_epoch = -1  # the plan epoch that flies it
         commander.offboard_problem = self._switch_problem
         navigator.offboard_target = self._target
+        self.gcs_clock: Callable[[], float] = lambda: reporter.now_s
+        """The ground-station clock of the call the vehicle is in (the facade sets it)."""
 
     # -- OFFBOARD ------------------------------------------------------------------------
 
-    def on_setpoint(self, msg: Any, now_s: float) -> None:
-        """A setpoint message (SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT, SET_ATTITUDE_TARGET)."""
+    def on_setpoint(self, msg: Any, now_s: float, gcs_s: float | None = None) -> None:
+        """A setpoint message (SET_POSITION_TARGET_LOCAL_NED / _GLOBAL_INT, SET_ATTITUDE_TARGET)
+        at sim time ``now_s``, ground-station time ``gcs_s`` (``now_s`` if None)."""
         in_offboard = self._commander.mode == Mode.OFFBOARD
         if not in_offboard:
             self.offboard.hold_here()  # flown from the vehicle once OFFBOARD is entered
         if self.offboard.on_message(msg, now_s, self._watch.state, self._watch.position_ned_m,
-                                    self._navigator.home) and in_offboard:
+                                    self._navigator.home, gcs_s) and in_offboard:
             self.follow(now_s)
 
     def follow(self, now_s: float) -> None:
@@ -171,7 +175,7 @@ class Guided:
                                                   self._watch.position_ned_m, self._navigator.home))
 
     def _switch_problem(self) -> str | None:
-        return self.offboard.switch_problem(self._reporter.now_s, self._params.offboard_loss_timeout_s)
+        return self.offboard.switch_problem(self.gcs_clock(), self._params.offboard_loss_timeout_s)
 
     def _target(self) -> Waypoint | None:
         return self.offboard.target(self._reporter.now_s, self._watch.position_ned_m)

@@ -20,6 +20,8 @@ Rules
   documentation asks for before the switch; else DENIED with the reason in a STATUSTEXT.
 - Loss: in OFFBOARD, a stream silent for COM_OF_LOSS_T (PX4's default 1 s) is the offboard
   loss failsafe, with one STATUSTEXT, and the mode COM_OBL_RC_ACT says (:func:`loss_mode`).
+- The stream's age (the switch rule and COM_OF_LOSS_T) is on the ground-station clock, as the
+  station times its stream (README, "Time"); the carrot moves on sim time, with the flight.
 - While in OFFBOARD the vehicle streams POSITION_TARGET_LOCAL_NED and
   POSITION_TARGET_GLOBAL_INT at :data:`REPORT_HZ` (the carrot it flies; PX4 streams both).
 """
@@ -123,8 +125,10 @@ class Offboard:
     # -- the stream ----------------------------------------------------------------------
 
     def on_message(self, msg: Any, now_s: float, state: VehicleState | None,
-                   position_ned_m: Vec3, home: tuple[float, float, float]) -> bool:
-        """One setpoint message; True if it was taken (it then counts as the stream)."""
+                   position_ned_m: Vec3, home: tuple[float, float, float], gcs_s: float | None = None) -> bool:
+        """One setpoint message at sim time ``now_s`` (the carrot's clock) and ground-station
+        time ``gcs_s`` (the stream's: ``now_s`` if None); True if it was taken (it then counts
+        as the stream)."""
         if (getattr(msg, "target_system", 0) not in (0, self._system_id)
                 or getattr(msg, "target_component", 0) not in (0, self._component_id)):
             return False
@@ -146,13 +150,13 @@ class Offboard:
                 self._outbox.say(f"{kind} ignored: {setpoint}", mavlink2.MAV_SEVERITY_WARNING)
             return False
         self.carrot.take(setpoint, now_s, position_ned_m, yaw)
-        self.last_setpoint_s = now_s
+        self.last_setpoint_s = now_s if gcs_s is None else gcs_s
         self.taken += 1
         self._lost_reported = False
         return True
 
     def age_s(self, now_s: float) -> float:
-        """Seconds since the last setpoint taken (inf before the first)."""
+        """Seconds of the ground-station clock since the last setpoint taken (inf before the first)."""
         if self.last_setpoint_s is None:
             return math.inf
         return max(0.0, now_s - self.last_setpoint_s)
