@@ -66,7 +66,7 @@ class PlanKind:
     TAKEOFF = "takeoff"
     RETURN = "return"  # back above home, then down
     LAND = "land"  # straight down to the ground
-    OFFBOARD = "offboard"  # one waypoint that setpoints move: retargeted, not rebuilt (module docstring)
+    OFFBOARD = "offboard"  # one waypoint that setpoints, sticks or a followed target move: retargeted, not rebuilt
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,10 @@ from hexlink.flight_plan import PlanKind
 from hexlink.vehicle import Mode, custom_mode_of, mode_of_custom
 from hexlink.vehicle.manual import rc_loss_action
 from hexlink.vehicle.sticks import (
+    ALTITUDE_COAST,
     BRAKE_MPS2,
     LEASH_M,
+    OMNI_LAG_S,
     STOP_LEAD_M,
     STOP_RAMP_S,
     ManualCarrot,
@@ -142,6 +144,13 @@ def test_posctl_carrot_moves_at_the_command_on_a_leash_and_holds_where_the_vehic
     assert wp.position_ned_m == pytest.approx((stop, 0.0, -10.0))
 
 
+def test_the_omni_hexs_hold_point_is_its_loops_lag_of_the_speed_ahead():
+    carrot = ManualCarrot(OMNI_LAG_S)
+    _carrot_run(carrot, ManualCommand((3.0, 0.0), 0.0, 0.0, False), 0.5)
+    wp = _carrot_run(carrot, ManualCommand((0.0, 0.0), 0.0, 0.0, False), 0.1, velocity=(3.0, 0.0, 0.0))
+    assert wp.position_ned_m == pytest.approx((3.0 * OMNI_LAG_S, 0.0, -10.0))
+
+
 def test_altctl_carrot_follows_the_vehicle_so_nothing_holds_the_position():
     carrot = ManualCarrot()
     still = ManualCommand((0.0, 0.0), 0.0, 0.0, True)
@@ -150,6 +159,8 @@ def test_altctl_carrot_follows_the_vehicle_so_nothing_holds_the_position():
     assert wp.position_ned_m == (3.0, -2.0, -10.0)
     pushed = _carrot_run(carrot, ManualCommand((2.0, 0.0), 0.0, 0.0, True), 0.1, position=(3.0, -2.0, -10.0))
     assert pushed.position_ned_m == pytest.approx((4.0, -2.0, -10.0))  # a T^2 / 2, T = 1 s
+    coasting = _carrot_run(carrot, still, 0.1, position=(5.0, -2.0, -10.0), velocity=(1.5, 0.0, 0.0))
+    assert coasting.position_ned_m == pytest.approx((5.0 + 1.5 * ALTITUDE_COAST, -2.0, -10.0))
 
 
 def test_vertical_hold_never_below_the_ground_and_heading_leads_by_at_most_half_a_radian():

@@ -25,6 +25,12 @@ How the package is split (as PX4 splits its commander, navigator and land detect
   commands (DO_REPOSITION, DO_CHANGE_SPEED, DO_ORBIT); :mod:`~hexlink.vehicle.offboard`
   the setpoint stream, switch rule, loss failsafe and targets reported;
   :mod:`~hexlink.vehicle.setpoints` the setpoint messages decoded and the carrot they move.
+- :mod:`~hexlink.vehicle.manual`: POSCTL and ALTCTL from MANUAL_CONTROL (the switch rule,
+  the RC-loss failsafe), on :mod:`~hexlink.vehicle.sticks` (PX4's stick shaping and the
+  carrot the sticks move); :mod:`~hexlink.vehicle.follow_me`: AUTO.FOLLOW_TARGET from
+  FOLLOW_TARGET, on :mod:`~hexlink.vehicle.follow_target` (the target's track and where to
+  fly); :mod:`~hexlink.vehicle.loss_action`: the failsafe of a lost stream (setpoints,
+  sticks).
 - :mod:`~hexlink.vehicle.battery_guard`: the battery failsafe
   (:mod:`~hexlink.vehicle.battery_monitor`) wired to the parameters and the commander;
   :mod:`~hexlink.vehicle.maintenance`: the log protocol (:mod:`~hexlink.vehicle.log_transfer`)
@@ -65,8 +71,9 @@ How a runner (the companion) drives it
 
 Decisions the specification left open (docs/mavlink.md)
 ---------------------------------------------------------------
-- Modes are PX4's AUTO sub modes and OFFBOARD; the vehicle boots in AUTO.LOITER ("Hold"),
-  which on the ground means "armed, motors idle, waiting". Other main modes are DENIED.
+- Modes are PX4's AUTO sub modes (FOLLOW_TARGET among them), OFFBOARD, POSCTL and ALTCTL;
+  the vehicle boots in AUTO.LOITER ("Hold"), which on the ground means "armed, motors idle,
+  waiting". Other main modes are DENIED.
 - OFFBOARD (docs/mavlink.md#offboard-and-guided-control): the switch needs a setpoint
   younger than COM_OF_LOSS_T and 0.5 s (a 2 Hz stream); COM_OF_LOSS_T of silence in
   OFFBOARD is the loss failsafe, COM_OBL_RC_ACT (PX4's default without RC: return).
@@ -74,6 +81,14 @@ Decisions the specification left open (docs/mavlink.md)
   the carrot moved 5 cm; the runner retargets its controller then, keeping its memory.
   DO_REPOSITION and DO_ORBIT (a polygon) fly in AUTO.LOITER and hold; DO_CHANGE_SPEED in
   flight re-flies them, or the mission's horizontal legs, at the new speed.
+- POSCTL / ALTCTL (docs/mavlink.md#manual-control-posctl-and-altctl): the switch needs a
+  MANUAL_CONTROL younger than COM_RC_LOSS_T; its silence for COM_RC_LOSS_T in those modes is
+  PX4's RC-loss failsafe, NAV_RCL_ACT (default: return). AUTO.FOLLOW_TARGET
+  (docs/mavlink.md#follow-me) needs no target to enter and holds without one. All three fly
+  a carrot in a plan of kind OFFBOARD, retargeted as OFFBOARD's is.
+- DO_SET_HOME (mission item or command) and SET_HOME_POSITION move the home returns go to,
+  not the local origin; HOME_POSITION reports it. A GF_ACTION 3 breach returns to the
+  fence's return point when it has one.
 - Arming: refused (TEMPORARILY_REJECTED) without a valid state, and (DENIED) in
   AUTO.MISSION without a flyable mission. Arming in AUTO.MISSION flies the mission at
   once (PX4 does the same); in AUTO.LOITER it waits on the ground. Disarming in the air

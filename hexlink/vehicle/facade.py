@@ -169,10 +169,11 @@ class Vehicle(RunnerCommands):
         self._battery = BatteryGuard(self.params, self._commander, self._land, self._outbox)
         clocks = (lambda: self._reporter.now_s, lambda: self._gcs_s)
         self._guided.gcs_clock = clocks[1]
+        omni = airframe_kind == "omni-hex"
         self._manual = ManualControl(system_id, self.params, self._commander, self._navigator, self._watch,
-                                     self._land, self._outbox, clocks)
+                                     self._land, self._outbox, clocks, omni=omni)
         self._follow = FollowMe(self.params, self._commander, self._navigator, self._watch, self._land,
-                                self._outbox, clocks)
+                                self._outbox, clocks, omni=omni)
 
     # == read-only state ==================================================================
 

@@ -33,6 +33,7 @@ from hexlink.flight_plan import PlanKind, Waypoint
 from hexlink.params import Params
 from hexlink.vehicle.commander import Commander
 from hexlink.vehicle.follow_target import (
+    OMNI_FOLLOW_LAG_S,
     STALE_S,
     FollowGeometry,
     FollowSettings,
@@ -62,11 +63,14 @@ class FollowMe:
         The vehicle's parts this one reads and drives.
     clocks : (callable, callable)
         Sim time and the ground-station clock of the call the vehicle is in (s).
+    omni : bool
+        The omni-hex's loops fly it (their lag behind a moving point:
+        :class:`~hexlink.vehicle.follow_target.FollowGeometry`).
     """
 
     def __init__(self, params: Params, commander: Commander, navigator: Navigator, watch: StateWatch,
                  land: LandDetector, outbox: Outbox,
-                 clocks: tuple[Callable[[], float], Callable[[], float]]) -> None:
+                 clocks: tuple[Callable[[], float], Callable[[], float]], *, omni: bool = False) -> None:
         self._params = params
         self._commander = commander
         self._navigator = navigator
@@ -77,7 +81,7 @@ class FollowMe:
         self.estimator = TargetEstimator()
         self.last_report_s: float | None = None
         """Ground-station time of the last report taken; None before the first."""
-        self._geometry = FollowGeometry()
+        self._geometry = FollowGeometry(OMNI_FOLLOW_LAG_S, braking=False) if omni else FollowGeometry()
         self.taken = 0
         self.ignored = 0
         self._last_note_s = -math.inf

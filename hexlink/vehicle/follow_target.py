@@ -39,10 +39,12 @@ Where to fly (:class:`FollowGeometry`)
   ground is flat at home, so the same), above the target for 2 (3D).
 - As PX4, horizontal following waits while the vehicle is more than :data:`CLIMB_FIRST_M`
   off the follow height (it climbs or descends first, where it is).
-- The point is led by how far the loop trails a point moving at the target's speed: the
-  distance it needs to brake from that speed (``v^2 / (2 BRAKE)``,
-  :data:`hexlink.vehicle.sticks.BRAKE_MPS2`) plus its lag (:data:`FOLLOW_LAG_S`), so that
-  flying to a point that moves, the vehicle keeps the distance instead of trailing.
+- The point is led by how far the loops trail a point moving at the target's speed, so
+  that flying to a point that moves the vehicle keeps the distance instead of trailing:
+  on the planar airframe the distance the path loop needs to brake from that speed
+  (``v^2 / (2 BRAKE)``, :data:`hexlink.vehicle.sticks.BRAKE_MPS2`) plus its lag
+  (:data:`FOLLOW_LAG_S`), on the omni-hex its loops' lag (:data:`OMNI_FOLLOW_LAG_S`);
+  measured, as the loops' laws are theirs.
 - The heading faces the target (beyond 1 m of it).
 """
 
@@ -53,7 +55,7 @@ from typing import Any, NamedTuple
 
 from hexlink.flight_plan import Waypoint
 from hexlink.geometry import Vec3, geodetic_to_ned
-from hexlink.vehicle.sticks import BRAKE_MPS2, TARGET_RADIUS_M
+from hexlink.vehicle.sticks import BRAKE_MPS2, OMNI_LAG_S, TARGET_RADIUS_M
 
 __all__ = [
     "CLIMB_FIRST_M",
@@ -61,6 +63,7 @@ __all__ = [
     "JUMP_M",
     "MIN_WEIGHT",
     "MOVING_MPS",
+    "OMNI_FOLLOW_LAG_S",
     "STALE_S",
     "FollowGeometry",
     "FollowSettings",
@@ -85,6 +88,8 @@ FOLLOW_LAG_S = 0.55
 """How far behind a moving point the loops fly, beyond the braking distance (s of the
 point's speed): measured with the path loop on the planar airframe, whose reference trails
 a point moving at v by about ``0.55 v + v^2 / (2 BRAKE)`` (0.96 m at 1 m/s, 2.7 m at 2 m/s)."""
+OMNI_FOLLOW_LAG_S = OMNI_LAG_S
+"""The omni-hex's loops' lag behind a moving point (:data:`hexlink.vehicle.sticks.OMNI_LAG_S`)."""
 
 _MAX_SPEED_MPS = 50.0
 _MAX_DISTANCE_M = 1.0e6
@@ -189,9 +194,20 @@ class FollowSettings(NamedTuple):
 
 
 class FollowGeometry:
-    """Where to fly to follow the target (module docstring, "Where to fly"); explicit memory."""
+    """Where to fly to follow the target (module docstring, "Where to fly"); explicit memory.
 
-    def __init__(self) -> None:
+    Parameters
+    ----------
+    lag_s : float
+        The loops' lag behind a moving point (s of its speed): :data:`FOLLOW_LAG_S` or
+        :data:`OMNI_FOLLOW_LAG_S`.
+    braking : bool
+        The loops also trail by their braking distance (the planar path loop's profile).
+    """
+
+    def __init__(self, lag_s: float = FOLLOW_LAG_S, braking: bool = True) -> None:
+        self.lag_s = lag_s
+        self.braking = braking
         self._bearing: float | None = None  # from the target to the vehicle, rad from north
         self._hold_ne: tuple[float, float] | None = None  # while the height comes first
         self._yaw: float | None = None
@@ -199,7 +215,7 @@ class FollowGeometry:
 
     def reset(self) -> None:
         """Start again at the next step (the mode was entered, the target found again)."""
-        self.__init__()  # type: ignore[misc]
+        self.__init__(self.lag_s, self.braking)  # type: ignore[misc]
 
     def step(self, target_p: Vec3, target_v: Vec3, vehicle_p: Vec3, now_s: float,
              settings: FollowSettings) -> Waypoint:
@@ -227,7 +243,7 @@ class FollowGeometry:
             pn, pe = self._hold_ne
         else:
             self._hold_ne = None
-            lead = FOLLOW_LAG_S + speed / (2.0 * BRAKE_MPS2)
+            lead = self.lag_s + (speed / (2.0 * BRAKE_MPS2) if self.braking else 0.0)
             pn = tn + distance * math.cos(self._bearing) + vn * lead
             pe = te + distance * math.sin(self._bearing) + ve * lead
         if math.hypot(tn - n, te - e) > _FACE_M:

@@ -52,6 +52,7 @@ from hexlink.vehicle.offboard import Offboard
 from hexlink.vehicle.outbox import Outbox
 from hexlink.vehicle.state_watch import StateWatch
 from hexlink.vehicle.sticks import (
+    OMNI_LAG_S,
     ManualCarrot,
     Sticks,
     StickSettings,
@@ -91,11 +92,13 @@ class ManualControl:
         The vehicle's parts this one reads and drives.
     clocks : (callable, callable)
         Sim time and the ground-station clock of the call the vehicle is in (s).
+    omni : bool
+        The omni-hex's loops fly it (where they stop: :class:`~hexlink.vehicle.sticks.ManualCarrot`).
     """
 
     def __init__(self, system_id: int, params: Params, commander: Commander, navigator: Navigator,
                  watch: StateWatch, land: LandDetector, outbox: Outbox,
-                 clocks: tuple[Callable[[], float], Callable[[], float]]) -> None:
+                 clocks: tuple[Callable[[], float], Callable[[], float]], *, omni: bool = False) -> None:
         self._system_id = system_id
         self._params = params
         self._commander = commander
@@ -109,7 +112,7 @@ class ManualControl:
         self.last_input_s: float | None = None
         """Ground-station time of the last MANUAL_CONTROL taken; None before the first."""
         self.taken = 0
-        self._carrot = ManualCarrot()
+        self._carrot = ManualCarrot(OMNI_LAG_S if omni else None)
         self._flying: str | None = None  # the manual mode the carrot last flew
         self._lost_reported = False
         self._settings_version = -1

@@ -42,12 +42,16 @@ unchanged in law (as OFFBOARD's carrot, :mod:`hexlink.vehicle.setpoints`):
   puts the target where the vehicle can stop from its speed at ``BRAKE`` (with room for the
   loop's reference, which leads the vehicle: :data:`STOP_RAMP_S`, :data:`STOP_LEAD_M`;
   vertically :data:`STOP_LEAD_Z_M`) and
-  holds it there: a position hold, whatever pushes the vehicle (the wind).
+  holds it there: a position hold, whatever pushes the vehicle (the wind). The omni-hex's
+  loops have no braking profile and trail by a fixed time instead (:data:`OMNI_LAG_S`):
+  their hold point is that time of the vehicle's speed ahead.
 - Horizontal, ALTCTL: no position is held. The target is re-anchored at the vehicle at
   every update, pushed ahead by the tilt's acceleration over :data:`ALTITUDE_LEAD_S`
-  (``a T^2 / 2``); with the sticks centred it is where the vehicle is, so the loop only
-  damps the vehicle's velocity and the vehicle drifts with what pushes it, as PX4's
-  altitude mode drifts with the wind on a level attitude.
+  (``a T^2 / 2``) and by :data:`ALTITUDE_COAST` of the vehicle's own velocity over it;
+  with the sticks centred nothing pulls the vehicle back to a point: a released vehicle
+  coasts and slows (PX4's slows by drag), and one pushed by the wind moves with it as far
+  as the loop's damping lets it (the loops were not written to fly attitudes, so their
+  velocity damping and integral still resist a steady push: see the README's figure).
 - Vertical, both: as POSCTL's horizontal, with :data:`BRAKE_Z_MPS2` and
   :data:`LEASH_Z_M`; a centred throttle holds the altitude where the vehicle stops. Never
   below the ground (down > 0 about home).
@@ -69,11 +73,13 @@ from hexlink.flight_plan import Waypoint
 from hexlink.geometry import Vec3
 
 __all__ = [
+    "ALTITUDE_COAST",
     "ALTITUDE_LEAD_S",
     "BRAKE_MPS2",
     "BRAKE_Z_MPS2",
     "LEASH_M",
     "LEASH_Z_M",
+    "OMNI_LAG_S",
     "STOP_LEAD_M",
     "STOP_LEAD_Z_M",
     "STOP_RAMP_S",
@@ -106,10 +112,18 @@ speeds up; at a steady speed it stops somewhat short of the point and flies on t
 STOP_LEAD_M = 1.0
 """... and this far (m, at 1 m/s and faster) for its reference's lead on the vehicle (its
 ``max_lag_m``): a hold point the reference has already passed is flown back to at speed."""
+OMNI_LAG_S = 2.07
+"""The omni-hex's loops (eq. 29 stepping to the target, no braking profile) trail a moving
+point by ``2.07 v`` (s of its speed; measured: 2.07 m at 1 m/s, 4.14 m at 2 m/s), and stop
+that far beyond where a moving vehicle is told to stop."""
 STOP_LEAD_Z_M = 0.2
 """The same vertically, where the loop is 4.5 times stiffer and its reference leads less (m)."""
 ALTITUDE_LEAD_S = 1.0
 """ALTCTL: the tilt's acceleration pushes the target ``a T^2 / 2`` ahead (s)."""
+ALTITUDE_COAST = 0.67
+"""ALTCTL: the target also leads by this share of the vehicle's own velocity over
+:data:`ALTITUDE_LEAD_S`, so that a released vehicle coasts on and slows over a few seconds
+(a time constant of about 3 s), as PX4's, level, slows by its drag, instead of braking."""
 YAW_LEAD_RAD = 0.5
 """Largest lead of the target heading over the vehicle's (rad)."""
 TARGET_RADIUS_M = 0.1
@@ -235,9 +249,19 @@ def _stop_point(position: float, velocity: float, brake: float, lead_m: float) -
 
 
 class ManualCarrot:
-    """The target the sticks move (module docstring, "The carrot"); explicit memory, pure."""
+    """The target the sticks move (module docstring, "The carrot"); explicit memory, pure.
 
-    def __init__(self) -> None:
+    Parameters
+    ----------
+    stop_lag_s : float, optional
+        Loops that trail a moving point by a fixed time of its speed and have no braking
+        profile (the omni-hex's: :data:`OMNI_LAG_S`) stop that far ahead of where they are
+        told to, so a centred stick holds ``v stop_lag_s`` ahead of the vehicle; None (the
+        planar path loop) takes the braking distance with room for its reference.
+    """
+
+    def __init__(self, stop_lag_s: float | None = None) -> None:
+        self.stop_lag_s = stop_lag_s
         self.time_s: float | None = None  # of the last step; None: start from the vehicle
         self._ne = (0.0, 0.0)
         self._down = 0.0
@@ -277,7 +301,8 @@ class ManualCarrot:
         cn, ce = command.horizontal_ne
         if command.acceleration:  # ALTCTL: no hold, pushed ahead of the vehicle by the tilt
             lead = 0.5 * ALTITUDE_LEAD_S * ALTITUDE_LEAD_S
-            self._ne = (here[0] + cn * lead, here[1] + ce * lead)
+            coast = ALTITUDE_LEAD_S * ALTITUDE_COAST
+            self._ne = (here[0] + velocity[0] * coast + cn * lead, here[1] + velocity[1] * coast + ce * lead)
             self._moving_xy = False
             return math.hypot(velocity[0] + cn * ALTITUDE_LEAD_S, velocity[1] + ce * ALTITUDE_LEAD_S)
         speed = math.hypot(cn, ce)
@@ -292,8 +317,12 @@ class ManualCarrot:
             self._moving_xy = True
             return speed
         if self._moving_xy:  # just centred: stop where the vehicle can, and hold there
-            self._ne = (_stop_point(here[0], velocity[0], BRAKE_MPS2, STOP_LEAD_M),
-                        _stop_point(here[1], velocity[1], BRAKE_MPS2, STOP_LEAD_M))
+            lag = self.stop_lag_s
+            if lag is not None:
+                self._ne = (here[0] + velocity[0] * lag, here[1] + velocity[1] * lag)
+            else:
+                self._ne = (_stop_point(here[0], velocity[0], BRAKE_MPS2, STOP_LEAD_M),
+                            _stop_point(here[1], velocity[1], BRAKE_MPS2, STOP_LEAD_M))
             self._moving_xy = False
         return 0.0
 
