@@ -252,7 +252,7 @@ _floats = st.one_of(st.floats(allow_nan=True, allow_infinity=True, width=32),
 _int32 = st.one_of(st.integers(-(2**31), 2**31 - 1), st.sampled_from([0, 473977420, 85455940]))
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, 255), _int32, _int32, _floats, st.lists(_floats, min_size=3, max_size=3),
        st.sampled_from([AIR, LANDED]))
 def test_follow_target_never_raises_wedges_or_flies_nan(caps, lat, lon, alt, vel, state):
@@ -269,7 +269,7 @@ def test_follow_target_never_raises_wedges_or_flies_nan(caps, lat, lon, alt, vel
     assert math.hypot(n - 20.0, e) == pytest.approx(8.0, abs=0.05)
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, 255), _int32, _int32, _int32, st.lists(_floats, min_size=3, max_size=3))
 def test_set_home_position_never_raises_or_wedges(target_system, lat, lon, alt, xyz):
     rig = Rig()

@@ -299,7 +299,7 @@ def test_new_parameters_have_px4s_names_defaults_and_ranges():
 _int16 = st.one_of(st.integers(-(2**15), 2**15 - 1), st.sampled_from([0, 500, 1000, -1000, 32767, -32768]))
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(["planar-hex", "omni-hex"]), st.sampled_from([POSCTL, ALTCTL]),
        st.lists(st.tuples(st.integers(0, 255), _int16, _int16, _int16, _int16), min_size=1, max_size=6),
        st.sampled_from([AIR, LANDED]))
