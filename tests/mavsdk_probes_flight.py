@@ -1,5 +1,5 @@
 """The catalogue's probes in flight (tests/mavsdk_plugins.py): arm and take off, Offboard,
-goto, speed, orbit, hold, ManualControl and FollowMe (pending). In the order the session
+goto, speed, orbit, hold, ManualControl and FollowMe. In the order the session
 runs them; each leaves the vehicle where the next expects it (missions, the return and what
 follows the flight: tests/mavsdk_probes_missions.py).
 """
@@ -17,7 +17,6 @@ __all__ = ["FLIGHT"]
 FLIGHT: list[Probe] = []
 probe = registrar(FLIGHT)
 
-_MANUAL = "manual"  # the helper building POSCTL / ALTCTL from MANUAL_CONTROL and Follow Me
 
 
 # -- Action: arm and take off ------------------------------------------------------------
@@ -214,7 +213,7 @@ async def action_hold(s) -> str:
     return result
 
 
-# -- ManualControl and FollowMe (pending: the manual helper builds them) --------------------
+# -- ManualControl and FollowMe ------------------------------------------------------------
 
 async def _manual_stream(s, stop: asyncio.Event) -> None:
     """A centred stick (z 0.5: hold the height) at 20 Hz, as a joystick sends it."""
@@ -238,13 +237,12 @@ async def _manual(s, start, mode: str) -> str:
     return result
 
 
-@probe("ManualControl", "start_position_control()", does="POSCTL from MANUAL_CONTROL; a centred stick holds",
-       pending=_MANUAL)
+@probe("ManualControl", "start_position_control()", does="POSCTL from MANUAL_CONTROL; a centred stick holds")
 async def manual_position(s) -> str:
     return await _manual(s, s.manual_control.start_position_control, "POSCTL")
 
 
-@probe("ManualControl", "start_altitude_control()", does="ALTCTL from MANUAL_CONTROL", pending=_MANUAL)
+@probe("ManualControl", "start_altitude_control()", does="ALTCTL from MANUAL_CONTROL")
 async def manual_altitude(s) -> str:
     return await _manual(s, s.manual_control.start_altitude_control, "ALTCTL")
 
@@ -257,16 +255,16 @@ def _follow_me(s):
     return s.notes["follow_me"]
 
 
-@probe("FollowMe", "set_config(height 4 m, distance 5 m)", does="FLW_TGT_HT, FLW_TGT_DST, ...", pending=_MANUAL)
+@probe("FollowMe", "set_config(height 8 m, distance 5 m)", does="FLW_TGT_HT, FLW_TGT_DST, ... (MAVSDK itself refuses a height under 8 m)")
 async def follow_config(s) -> str:
     from mavsdk.plugins.follow_me.follow_me import Config
 
-    return await answer(_follow_me(s).set_config(Config(4.0, 5.0, 0.1, Config.FollowAltitudeMode.CONSTANT, 3.0, 180.0)))
+    return await answer(_follow_me(s).set_config(Config(8.0, 5.0, 0.1, Config.FollowAltitudeMode.CONSTANT, 3.0, 180.0)))
 
 
 @probe("FollowMe", "start(); set_target_location()", does="AUTO.FOLLOW_TARGET, then FOLLOW_TARGET at 1 Hz: "
        "the vehicle 5 m from a target 8 m north (MAVSDK's example order: a target before start is NOT_ACTIVE)",
-       pending=_MANUAL, timeout_s=30.0)
+       timeout_s=30.0)
 async def follow_start(s) -> str:
     from mavsdk.plugins.follow_me.follow_me import TargetLocation
 
@@ -284,7 +282,7 @@ async def follow_start(s) -> str:
     return result
 
 
-@probe("FollowMe", "stop()", does="HOLD", pending=_MANUAL)
+@probe("FollowMe", "stop()", does="HOLD")
 async def follow_stop(s) -> str:
     result = await answer(_follow_me(s).stop())
     await until("HOLD", 5.0, lambda: s.mode_is("HOLD"))

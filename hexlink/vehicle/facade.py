@@ -39,11 +39,13 @@ from hexlink.vehicle.commander import Commander
 from hexlink.vehicle.commands import CommandHandler
 from hexlink.vehicle.failure_injection import FailureInjected
 from hexlink.vehicle.fence_guard import FenceGuard
+from hexlink.vehicle.follow_me import FOLLOW_MESSAGES, FollowMe
 from hexlink.vehicle.guided import Guided
 from hexlink.vehicle.land_detector import LandDetector
 from hexlink.vehicle.link_loss import LinkLossMonitor
 from hexlink.vehicle.log_transfer import LOG_MESSAGES, LogStore
 from hexlink.vehicle.maintenance import Maintenance
+from hexlink.vehicle.manual import MANUAL_MESSAGES, ManualControl
 from hexlink.vehicle.mission_progress import MissionProgress
 from hexlink.vehicle.modes import custom_mode_of
 from hexlink.vehicle.navigation_health import NavigationHealth
@@ -69,7 +71,8 @@ _MISSION_MESSAGES = frozenset({
 _PARAM_MESSAGES = frozenset({"PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"})
 
 HANDLED_MESSAGES = _MISSION_MESSAGES | _PARAM_MESSAGES | frozenset({
-    "HEARTBEAT", "COMMAND_LONG", "COMMAND_INT", "SET_MODE", "PING"}) | SETPOINT_MESSAGES | LOG_MESSAGES
+    "HEARTBEAT", "COMMAND_LONG", "COMMAND_INT", "SET_MODE", "PING", "SET_HOME_POSITION"}) | (
+    SETPOINT_MESSAGES | LOG_MESSAGES | MANUAL_MESSAGES | FOLLOW_MESSAGES)
 """Every message type :meth:`Vehicle.handle` acts on (a link may decode only these)."""
 
 
@@ -165,6 +168,12 @@ class Vehicle(RunnerCommands):
         self._maintenance = Maintenance(system_id, component_id, self._commander, self._commands, self._watch,
                                         self._land, self._outbox, lambda: self._reporter.now_s)
         self._battery = BatteryGuard(self.params, self._commander, self._land, self._outbox)
+        clocks = (lambda: self._reporter.now_s, lambda: self._gcs_s)
+        omni = airframe_kind == "omni-hex"
+        self._manual = ManualControl(system_id, self.params, self._commander, self._navigator, self._watch,
+                                     self._land, self._outbox, clocks, omni=omni)
+        self._follow = FollowMe(self.params, self._commander, self._navigator, self._watch, self._land,
+                                self._outbox, clocks, omni=omni)
 
     # == read-only state ==================================================================
 
@@ -273,7 +282,13 @@ class Vehicle(RunnerCommands):
         elif kind == "SET_MODE":
             self._commands.on_set_mode(msg)
         elif kind in SETPOINT_MESSAGES:
-            self._guided.on_setpoint(msg, now_s)
+            self._guided.on_setpoint(msg, now_s, gcs)  # the stream's age is the station's
+        elif kind in MANUAL_MESSAGES:
+            self._manual.on_message(msg, gcs)  # the sticks' age is a person's: wall time
+        elif kind in FOLLOW_MESSAGES:
+            self._follow.on_message(msg, now_s, gcs)
+        elif kind == "SET_HOME_POSITION":
+            self._commands.on_set_home_position(msg)
         elif kind in LOG_MESSAGES:
             self._maintenance.on_log_message(msg)
         elif kind == "PING" and msg.target_system == 0:
@@ -295,6 +310,7 @@ class Vehicle(RunnerCommands):
         self._on_transfer_events()
         self._check_link(gcs)
         self._guided.tick(gcs)
+        self._manual.tick(gcs)
         self._maintenance.tick()
         self._outbox.extend(self._reporter.due(gcs))
         return self._drain()
@@ -320,6 +336,8 @@ class Vehicle(RunnerCommands):
             if breach_mode is not None:
                 self._commander.set_mode(breach_mode)
             self._guided.follow(now_s)
+            self._manual.follow(now_s)
+            self._follow.follow(now_s)
         else:
             self._outbox.note(self._watch.reject("the vehicle state is missing or not finite"))
         self._maintenance.observe(state if self._watch.valid else None, now_s)
@@ -390,7 +408,8 @@ class Vehicle(RunnerCommands):
             home=self._navigator.home, armable=self._commander.arming_problem() is None,
             rotor_failure_mode=self._rotor_failure_mode,
             geofence=(self._fence.present, self._fence.healthy),
-            failsafe_state=self._navigation.failsafe_state, battery=battery, battery_charge=charge)
+            failsafe_state=self._navigation.failsafe_state, battery=battery, battery_charge=charge,
+            home_ned_m=self._navigator.home_ned_m)
 
     def _changes_status(self) -> Status:
         """:meth:`_status` with only what the on-change messages say (mode, armed, the
