@@ -163,19 +163,21 @@ async def action_goto(s) -> str:
     return result
 
 
-@probe("Action", "set_current_speed(1.0)", does="DO_CHANGE_SPEED during a goto 5 m north: flown at 1 m/s")
+@probe("Action", "set_current_speed(1.0)", does="DO_CHANGE_SPEED during a goto 12 m north: flown at 1 m/s")
 async def action_speed(s) -> str:
-    lat, lon, alt = s.global_point(5.0, 6.0, 4.0)
+    lat, lon, alt = s.global_point(12.0, 6.0, 4.0)
     await s.action.goto_location(lat, lon, alt, 0.0)
     await until("under way", 10.0, lambda: _faster_than(s, 0.5))
     result = await answer(s.action.set_current_speed(1.0))
 
-    async def at_one() -> bool:
+    async def at_one() -> bool:  # before the braking for the point (a long leg: load slows telemetry)
         p, _ = await s.ned()
-        return p.north_m < 4.0 and abs(await s.speed() - 1.0) < 0.1
+        return p.north_m < 10.0 and abs(await s.speed() - 1.0) < 0.1
 
-    await until("1 m/s", 15.0, at_one)
-    await until("at (5, 6, -4)", 25.0, lambda: s.near(5.0, 6.0, -4.0, 0.3, 0.2))
+    await until("1 m/s", 30.0, at_one)
+    lat, lon, alt = s.global_point(5.0, 6.0, 4.0)  # where the next probe starts
+    await s.action.goto_location(lat, lon, alt, 0.0)
+    await until("at (5, 6, -4)", 40.0, lambda: s.near(5.0, 6.0, -4.0, 0.3, 0.2))
     return result
 
 

@@ -265,7 +265,7 @@ def _alive(pid: int) -> bool:
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc for the worker processes")
 def test_ctrl_c_leaves_a_valid_csv_and_no_worker(tmp_path, hop):
     out = tmp_path / "rows.csv"
-    process = subprocess.Popen(hexsim_command("sweep", "--axis", f"mission={hop}", "--axis", "noise_seed=0..59",
+    process = subprocess.Popen(hexsim_command("sweep", "--axis", f"mission={hop}", "--axis", "noise_seed=0..999",
                                               "-j", "2", "--out", str(out), "--no-progress"),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -280,7 +280,7 @@ def test_ctrl_c_leaves_a_valid_csv_and_no_worker(tmp_path, hop):
     assert process.returncode == 130, err
     assert "interrupted" in err and "the same command flies the rest" in err
     rows = sweep_rows.read_rows(out)
-    assert 1 <= len(rows) < 60
+    assert 1 <= len(rows) < 1000
     assert all(r["outcome"] == "completed" and r["command"].startswith("hexsim run") for r in rows)
     wait_until(lambda: not any(_alive(pid) for pid in workers), 30, "the workers to end")
 
