@@ -62,6 +62,7 @@ COMPILED_MODULES = [
     "hexlink/control/box_lsq.py",
     "hexlink/control/fault_allocation.py",
     "hexlink/control/omni_fault.py",
+    "hexlink/control/omni_fault_guidance.py",
     "hexlink/control/controllability.py",
     "hexlink/control/fault_detection.py",
     "hexlink/control/fault_tolerance.py",

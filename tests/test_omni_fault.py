@@ -14,9 +14,11 @@ from hexlink.control.omni_allocation import allocate
 from hexlink.control.omni_fault import (
     BROKEN_AXIS_FRD,
     allocate_five,
+    five_rotor_thrusts,
     freed_attitude,
     tied_force,
     torque_differences,
+    wrench_of_thrusts,
 )
 from hexlink.geometry import euler_to_quat, quat_conjugate, quat_multiply, quat_to_dcm
 from sim.omni_hex import OmniPlantConfig, derivative, wrench_from_thrusts
@@ -100,16 +102,39 @@ def test_hover_at_the_freed_attitude_needs_no_acceleration(failed, yaw_deg):
     assert P.thrust_max_n - max(loaded) == pytest.approx(6.0 - WEIGHT / 2.0)
 
 
-@pytest.mark.parametrize("failed", [1, 2])
-def test_losing_a_lifting_rotor_in_level_hover_pitches_the_nose_up_90_degrees(failed):
+@pytest.mark.parametrize(("failed", "nose"), [(1, 1.0), (2, -1.0)])
+def test_losing_a_lifting_rotor_in_level_hover_pitches_90_degrees_the_way_its_survivor_turns(failed, nose):
+    # Rotor 1 (forward arm) lost: rotor 2 pushing up pitches the nose down, so the nose ends
+    # pointing down (+1 in NED); rotor 2 lost: up.
     q = freed_attitude(euler_to_quat(0.0, 0.0, 0.0), (0.0, 0.0, -WEIGHT), failed)
     r = np.array(quat_to_dcm(q))
-    assert r[:, 0] == pytest.approx([0.0, 0.0, -1.0], abs=1e-12)  # the nose points up
-    assert r[:, 2] == pytest.approx([1.0, 0.0, 0.0], abs=1e-12)  # the broken z axis north
-    # The choice does not follow small horizontal demands around (the 45 deg rule).
+    assert r[:, 0] == pytest.approx([0.0, 0.0, nose], abs=1e-12)
+    assert r[:, 2] == pytest.approx([-nose, 0.0, 0.0], abs=1e-12)  # the broken z axis horizontal
+    # The survivor's thrust that lifts while the body turns this way gives the turn's torque.
+    survivor = [0.0] * 6
+    survivor[2 - failed] = 1.0  # rotor 2 if 1 failed, rotor 1 if 2 failed, pushing up
+    _, torque = wrench_from_thrusts(survivor, P)
+    assert math.copysign(1.0, torque[1]) == -nose  # FRD pitch: positive is nose up
+    # The choice does not follow small horizontal demands around (within 20 deg of the line).
     for push in ((0.3, 0.0), (0.0, -0.3), (-0.2, 0.2)):
         near = freed_attitude(euler_to_quat(0.0, 0.0, 0.0), (*push, -WEIGHT), failed)
         assert _angle(near, q) < math.radians(5.0)
+
+
+def test_kept_from_step_to_step_the_freed_attitude_follows_a_turning_force_without_a_jump():
+    # Braking at cruise: the force turns from forward-up through vertical to backward-up and
+    # back. The target turns with it in small steps and keeps the broken axis perpendicular.
+    for failed in ROTORS:
+        q = euler_to_quat(0.0, 0.0, 0.3)
+        axis = np.array(BROKEN_AXIS_FRD[failed - 1])
+        for k in range(1, 721):
+            angle = math.radians(60.0) * math.sin(math.radians(k))
+            need = (3.0 * math.sin(angle), 0.5, -WEIGHT * math.cos(angle))
+            new = freed_attitude(q, need, failed)
+            if k > 1:
+                assert _angle(new, q) < math.radians(2.0)
+            assert abs(np.array(quat_to_dcm(new)) @ axis @ np.array(need)) < 1e-9
+            q = new
 
 
 @pytest.mark.parametrize("failed", [3, 4, 5, 6])
@@ -130,10 +155,36 @@ def test_the_freed_attitude_is_the_least_rotation_away_from_the_force_line():
         unit = need / np.linalg.norm(need)
         assert abs(r @ axis @ unit) < 1e-9
         cos_to_force = abs(r_ref @ axis @ unit)
-        if cos_to_force <= math.cos(math.radians(46.0)):  # clear of the 45 deg rule
+        if cos_to_force <= math.cos(math.radians(21.0)):  # clear of the 20 deg rule
             # The least rotation that makes the axis perpendicular: 90 deg minus its angle to
             # the force line.
             assert _angle(q, reference) == pytest.approx(math.asin(cos_to_force), abs=1e-9)
+
+
+def test_the_five_rotor_wrench_set_against_a_hand_computed_case():
+    # Rotor 1 stopped; differences d = (-2, 0, 0) N, so tau = T d = (0, -2 l, 2 k) = (0, -0.5,
+    # 0.04) N m, and the survivor, rotor 2, gives s_12 = -d_12 = 2 N: 2 N up (-z) whatever the
+    # force asked for. With F = (3, -1, -2) N: f3 = f4 = 1.5 N, f5 = f6 = 0.5 N.
+    torque = (0.0, -0.5, 0.04)
+    assert tied_force(torque, 1, P) == pytest.approx(2.0)
+    thrusts = five_rotor_thrusts((3.0, -1.0, -2.0), torque, 1, P)
+    assert thrusts == pytest.approx([0.0, 2.0, 1.5, 1.5, 0.5, 0.5], abs=1e-12)
+    assert wrench_from_thrusts(thrusts, P)[1] == pytest.approx(torque, abs=1e-12)
+    # Any other force along z is outside the set; so is a force beyond the pairs' 12 N.
+    assert five_rotor_thrusts((3.0, -1.0, -2.5), torque, 1, P) is None
+    assert five_rotor_thrusts((12.5, -1.0, -2.0), torque, 1, P) is None
+    # The weight on the x pair at zero torque: the pitched hover, 2.45 N on rotors 3 and 4.
+    assert five_rotor_thrusts((WEIGHT, 0.0, 0.0), (0.0, 0.0, 0.0), 1, P) == pytest.approx(
+        [0.0, 0.0, WEIGHT / 2.0, WEIGHT / 2.0, 0.0, 0.0])
+
+
+def test_the_pairs_wrench_is_eq_8():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        thrusts = list(rng.normal(size=6) * 3.0)
+        force, torque = wrench_of_thrusts(thrusts, P)
+        got_force, got_torque = wrench_from_thrusts(thrusts, P)
+        assert force == pytest.approx(got_force, abs=1e-12) and torque == pytest.approx(got_torque, abs=1e-12)
 
 
 def test_a_zero_force_keeps_the_reference_and_a_bad_rotor_is_refused():

@@ -82,7 +82,14 @@ from hexlink.control.lyapunov import (
     lyapunov_wrench,
 )
 from hexlink.control.omni_allocation import allocate
-from hexlink.control.omni_fault import allocate_five, freed_attitude
+from hexlink.control.omni_fault import allocate_five, wrench_of_thrusts
+from hexlink.control.omni_fault_guidance import (
+    IDLE,
+    FiveRotorMemory,
+    attitude_reference,
+    position_reference,
+    start_references,
+)
 from hexlink.control.route import Route, build_route
 from hexlink.flight_plan import Waypoint
 from hexlink.geometry import Quat, Vec3, euler_to_quat, quat_multiply, quat_rotate, quat_to_euler
@@ -123,6 +130,8 @@ class OmniMemory(NamedTuple):
         the paper's, or the smoother is on)
     fault : the rotor-failure supervision (detector memory, the response in force)
     integral_m_s : ``geometric``'s position integral, NED, m s (zero for the other laws)
+    five : the position and attitude references flown once a rotor has failed
+        (:mod:`hexlink.control.omni_fault_guidance`; idle until then)
     """
 
     start_time_s: float
@@ -137,6 +146,7 @@ class OmniMemory(NamedTuple):
     turn: ShapedTurn
     fault: FaultSupervision  # a rotor failure: detected, reported, and the response (fault_tolerance)
     integral_m_s: Vec3 = _ZERO3
+    five: FiveRotorMemory = IDLE  # the references flown on five rotors
 
 
 class OmniStepInfo(NamedTuple):
@@ -169,25 +179,41 @@ RECOVERY_ATTITUDE_STIFFNESS = 100.0
 critically damped, where the paper's 3 and 2 give 1.7 rad/s): losing a rotor of the lifting
 pair needs a 90 deg turn before another pair can carry the weight, and at the paper's pace the
 vehicle falls for two seconds first; the rotors' 0.025 s lag allows this much."""
+RECOVERY_POSITION_FREQUENCY_RADPS = 2.0
+"""The position loop's natural frequency after a rotor failure, rad/s, critically damped (eq.
+29's K1 = 4, K2 = 4 1/s; the paper's 1 and 2 give 1 rad/s): the vehicle then flies a
+reference that moves gently (:mod:`hexlink.control.omni_fault_guidance`), and what it must
+catch is the fall while the first turn gives the weight to another pair; at 1 rad/s a
+lifting rotor stopped in a hover 1 m up touches down at 1.3 m/s, at 2 rad/s at 0.4 m/s."""
 
 
 def recovery_gains(gains: LyapunovGains) -> LyapunovGains:
     """The gains flown after a rotor failure: the attitude loop's at
-    :data:`RECOVERY_ATTITUDE_STIFFNESS`, the position loop's as they are."""
+    :data:`RECOVERY_ATTITUDE_STIFFNESS`, the position loop's at least at
+    :data:`RECOVERY_POSITION_FREQUENCY_RADPS`."""
     k = max(gains.attitude_stiffness, RECOVERY_ATTITUDE_STIFFNESS)
     damping = 2.0 * math.sqrt(k)
     dx, dy, dz = gains.rate_damping
+    wn = RECOVERY_POSITION_FREQUENCY_RADPS
+    px, py, pz = gains.position_stiffness
+    vx, vy, vz = gains.velocity_damping
     return dataclasses.replace(gains, attitude_stiffness=k,
-                               rate_damping=(max(dx, damping), max(dy, damping), max(dz, damping)))
+                               rate_damping=(max(dx, damping), max(dy, damping), max(dz, damping)),
+                               position_stiffness=(max(px, wn * wn), max(py, wn * wn), max(pz, wn * wn)),
+                               velocity_damping=(max(vx, 2.0 * wn), max(vy, 2.0 * wn), max(vz, 2.0 * wn)))
 
 
 def recovery_geometric_gains(gains: GeometricGains) -> GeometricGains:
     """``geometric``'s gains after a rotor failure: the attitude loop at least as fast and as
     damped as eq. 29's recovery (:data:`RECOVERY_ATTITUDE_STIFFNESS`: 10 rad/s, critically
-    damped), for the same reason; the position loop's as they are."""
+    damped), the position loop at least :data:`RECOVERY_POSITION_FREQUENCY_RADPS`, for the
+    same reasons."""
     wn = max(gains.attitude_natural_frequency_radps, math.sqrt(RECOVERY_ATTITUDE_STIFFNESS))
     return dataclasses.replace(gains, attitude_natural_frequency_radps=wn,
-                               attitude_damping_ratio=max(gains.attitude_damping_ratio, 1.0))
+                               attitude_damping_ratio=max(gains.attitude_damping_ratio, 1.0),
+                               position_natural_frequency_radps=max(gains.position_natural_frequency_radps,
+                                                                    RECOVERY_POSITION_FREQUENCY_RADPS),
+                               position_damping_ratio=max(gains.position_damping_ratio, 1.0))
 
 
 def min_jerk(tau: float) -> tuple[float, float, float]:
@@ -402,7 +428,7 @@ class OmniController:
         command = self._command(memory, t)
         response = memory.fault.response
         if response is not None:
-            command = self._freed_command(state, memory, command, response.fault.rotor)
+            command, memory = self._five_rotor_command(state, memory, command, response.fault.rotor)
         force, torque, memory = self._wrench(state, memory, command, response is not None)
         if response is None:
             allocation = allocate(force, torque, self.model)
@@ -410,6 +436,13 @@ class OmniController:
         else:
             # Five rotors: every torque, the force in the intact pairs' plane (omni_fault).
             thrusts, scale = allocate_five(force, torque, response.fault.rotor, self.model), 1.0
+            if self.name == "lyapunov-di":
+                # The observer is told the wrench five rotors give, not the one asked for: the
+                # force off the plane is not a disturbance to estimate (it would swing the
+                # force, and the attitude that must hold it, at the observer's bandwidth).
+                given_force, given_torque = wrench_of_thrusts(thrusts, self.model)
+                memory = memory._replace(observer=memory.observer._replace(force_body_n=given_force,
+                                                                           torque_body_nm=given_torque))
         fault, announce = supervise(self.model, self._detector, memory.fault, state, thrusts)
         memory = memory._replace(fault=fault)
         info = OmniStepInfo(command, force, torque, scale, index, done,
@@ -434,16 +467,21 @@ class OmniController:
                                                    self.control_period_s)
         return force, torque, memory._replace(observer=observer)
 
-    def _freed_command(self, state: VehicleState, memory: OmniMemory, command: PoseCommand,
-                       failed_rotor: int) -> PoseCommand:
-        """The pose command with its attitude freed (omni_fault.freed_attitude): the nearest
-        to the commanded one that puts the force the law asks for (at the commanded attitude,
-        in NED) in the plane the five rotors can push in; no attitude feed-forward."""
-        force, _, _ = self._wrench(state, memory, command, True)
-        force_ned = quat_rotate(state.quaternion, force)
-        quaternion = freed_attitude(command.quaternion, force_ned, failed_rotor)
-        return PoseCommand(command.position_ned_m, quaternion, command.velocity_ned_mps, _ZERO3,
-                           command.acceleration_ned_mps2, _ZERO3)
+    def _five_rotor_command(self, state: VehicleState, memory: OmniMemory, command: PoseCommand,
+                            failed_rotor: int) -> tuple[PoseCommand, OmniMemory]:
+        """The pose command on five rotors (:mod:`hexlink.control.omni_fault_guidance`): a
+        position reference moving to the commanded position at bounded speed and
+        acceleration, and an attitude that puts the force the law asks for there in the
+        plane the five rotors can push in, turned to with bounded rate and acceleration."""
+        dt = self.control_period_s
+        five = memory.five if memory.five.started else start_references(state)
+        cap = self.route.speed_mps[memory.vertex]
+        p, v, a, five = position_reference(five, command.position_ned_m, math.inf if cap is None else cap, dt,
+                                          self.model)
+        reference = PoseCommand(p, command.quaternion, v, _ZERO3, a, _ZERO3)
+        force, _, _ = self._wrench(state, memory, reference, True)  # the force does not depend on the attitude
+        q, w, w_dot, five = attitude_reference(five, quat_rotate(state.quaternion, force), failed_rotor, dt)
+        return PoseCommand(p, q, v, w, a, w_dot), memory._replace(five=five)
 
     def __reduce__(self) -> tuple[type, tuple]:
         return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
