@@ -12,13 +12,13 @@ import pytest
 
 from hexlink.airframe import OmniHexParams, load_airframe
 from hexlink.control.lyapunov import LyapunovGains
-from hexlink.control.omni import recovery_gains
 from hexlink.control.omni_fault_guidance import (
     FIVE_ROTOR_LIMITS,
     FiveRotorMemory,
     attitude_reference,
     drag_acceleration,
     position_reference,
+    recovery_gains,
 )
 from hexlink.flight_plan import Waypoint
 from hexlink.geometry import euler_to_quat, quat_conjugate, quat_multiply

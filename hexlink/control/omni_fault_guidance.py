@@ -40,17 +40,23 @@ Attitude (:func:`attitude_reference`)
     (:mod:`hexlink.control.attitude_shaper`), so a 90 deg turn is flown as a turn and not
     as a step into the Gibbs bound.
 
+Gains (:func:`recovery_gains`, :func:`recovery_geometric_gains`): after a failure the attitude
+loop at 10 rad/s and the position loop at 2 rad/s, both critically damped.
+
 Pure, plain floats: run by :class:`hexlink.control.omni.OmniController` at 250 Hz once a
 rotor failure is known, its memory (:class:`FiveRotorMemory`) kept in the controller's.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import NamedTuple
 
 from hexlink.airframe import OmniHexParams
 from hexlink.control.attitude_shaper import exp_rotation, rotation_vector
+from hexlink.control.geometric import GeometricGains
+from hexlink.control.lyapunov import LyapunovGains
 from hexlink.control.omni_fault import freed_attitude
 from hexlink.geometry import Quat, Vec3, quat_multiply, quat_normalize
 from hexlink.state import VehicleState
@@ -58,15 +64,60 @@ from hexlink.state import VehicleState
 __all__ = [
     "FIVE_ROTOR_LIMITS",
     "IDLE",
+    "RECOVERY_ATTITUDE_STIFFNESS",
+    "RECOVERY_POSITION_FREQUENCY_RADPS",
     "FiveRotorLimits",
     "FiveRotorMemory",
     "attitude_reference",
     "drag_acceleration",
     "position_reference",
+    "recovery_gains",
+    "recovery_geometric_gains",
     "start_references",
 ]
 
 _ZERO3: Vec3 = (0.0, 0.0, 0.0)
+
+RECOVERY_ATTITUDE_STIFFNESS = 100.0
+"""eq. 29's attitude stiffness after a rotor failure, 1/s^2 (with rate damping 20 1/s: 10 rad/s,
+critically damped, where the paper's 3 and 2 give 1.7 rad/s): losing a rotor of the lifting
+pair needs a 90 deg turn before another pair can carry the weight, and at the paper's pace the
+vehicle falls for two seconds first; the rotors' 0.025 s lag allows this much."""
+RECOVERY_POSITION_FREQUENCY_RADPS = 2.0
+"""The position loop's natural frequency after a rotor failure, rad/s, critically damped (eq.
+29's K1 = 4, K2 = 4 1/s; the paper's 1 and 2 give 1 rad/s): the vehicle then flies a
+reference that moves gently (:func:`position_reference`), and what it must
+catch is the fall while the first turn gives the weight to another pair; at 1 rad/s a
+lifting rotor stopped in a hover 1 m up touches down at 1.3 m/s, at 2 rad/s at 0.4 m/s."""
+
+
+def recovery_gains(gains: LyapunovGains) -> LyapunovGains:
+    """The gains flown after a rotor failure: the attitude loop's at
+    :data:`RECOVERY_ATTITUDE_STIFFNESS`, the position loop's at least at
+    :data:`RECOVERY_POSITION_FREQUENCY_RADPS`."""
+    k = max(gains.attitude_stiffness, RECOVERY_ATTITUDE_STIFFNESS)
+    damping = 2.0 * math.sqrt(k)
+    dx, dy, dz = gains.rate_damping
+    wn = RECOVERY_POSITION_FREQUENCY_RADPS
+    px, py, pz = gains.position_stiffness
+    vx, vy, vz = gains.velocity_damping
+    return dataclasses.replace(gains, attitude_stiffness=k,
+                               rate_damping=(max(dx, damping), max(dy, damping), max(dz, damping)),
+                               position_stiffness=(max(px, wn * wn), max(py, wn * wn), max(pz, wn * wn)),
+                               velocity_damping=(max(vx, 2.0 * wn), max(vy, 2.0 * wn), max(vz, 2.0 * wn)))
+
+
+def recovery_geometric_gains(gains: GeometricGains) -> GeometricGains:
+    """``geometric``'s gains after a rotor failure: the attitude loop at least as fast and as
+    damped as eq. 29's recovery (:data:`RECOVERY_ATTITUDE_STIFFNESS`: 10 rad/s, critically
+    damped), the position loop at least :data:`RECOVERY_POSITION_FREQUENCY_RADPS`, for the
+    same reasons."""
+    wn = max(gains.attitude_natural_frequency_radps, math.sqrt(RECOVERY_ATTITUDE_STIFFNESS))
+    return dataclasses.replace(gains, attitude_natural_frequency_radps=wn,
+                               attitude_damping_ratio=max(gains.attitude_damping_ratio, 1.0),
+                               position_natural_frequency_radps=max(gains.position_natural_frequency_radps,
+                                                                    RECOVERY_POSITION_FREQUENCY_RADPS),
+                               position_damping_ratio=max(gains.position_damping_ratio, 1.0))
 
 
 class FiveRotorLimits(NamedTuple):
