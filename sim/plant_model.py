@@ -256,14 +256,15 @@ class PlantModel:
         w = self.rotor_speeds_radps
         x = self.x
         t0 = self.steps * dt
-        planar = self.planar
-        config, omni = self._planar_config, self._omni_config
-        for j in range(steps):
-            w = [wi + (ci - wi) * gain for wi, ci in zip(w, target)]
-            thrusts = [k * wi * abs(wi) for wi in w]
-            if planar:
-                x = planar_hex.step_held(t0 + j * dt, x, thrusts, config, dt, 1)
-            else:
+        if self.planar:
+            # The same steps on plain floats (planar_hex.step_lagging: the rotors' lag, their
+            # thrusts clamped, one RK4 step, the ground, physics step by physics step).
+            x, w = planar_hex.step_lagging(t0, x, w, target, gain, k, self._planar_config, dt, steps)
+        else:
+            omni = self._omni_config
+            for j in range(steps):
+                w = [wi + (ci - wi) * gain for wi, ci in zip(w, target)]
+                thrusts = [k * wi * abs(wi) for wi in w]
                 x = omni_hex.step(t0 + j * dt, x, thrusts, omni, dt)
         self.rotor_speeds_radps = w
         self.x = x

@@ -76,9 +76,16 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple, Union
+from typing import Union
 
 from hexlink.airframe import OmniHexParams, PlanarHexParams
+from hexlink.control.fault_memory import (
+    SOURCE_DETECTED,
+    SOURCE_REPORTED,
+    FaultMemory,
+    RotorFault,
+    Seven,
+)
 from hexlink.control.omni_allocation import gamma_frd_inverse
 from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
@@ -92,36 +99,14 @@ __all__ = [
     "RotorFault",
 ]
 
-SOURCE_DETECTED = "detected"
-"""RotorFault.source of a failure this module found."""
-SOURCE_REPORTED = "reported"
-"""RotorFault.source of a failure the companion was told of (MAV_CMD_INJECT_FAILURE)."""
-
 Six = tuple[float, float, float, float, float, float]
 Four = tuple[float, float, float, float]
 _ZERO6: Six = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_ZERO7: Seven = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 _SQRT3_2 = math.sqrt(3.0) / 2.0
 # Lag factors over one period for the nominal, the slow and the fast time constant, four
 # each: (half, end, b1, b2), see _lag_factors.
 LagFactors = tuple[float, float, float, float]
-
-
-class RotorFault(NamedTuple):
-    """A rotor that lost effectiveness.
-
-    Fields
-    ------
-    rotor : 1..6, the airframe's rotor numbering (motor i of eq. 34; rotor i of eq. 8)
-    effectiveness : fraction of its commanded thrust the rotor still gives, 0..1 (0: stopped)
-    time_s : plant time (s) of the state at which the failure was detected (``detected``),
-        or from which it holds (``reported``)
-    source : ``"detected"`` (this module) or ``"reported"`` (an injected failure passed on)
-    """
-
-    rotor: int
-    effectiveness: float
-    time_s: float
-    source: str
 
 
 @dataclass(frozen=True)
@@ -192,50 +177,6 @@ class DetectorSettings:
 
     def __reduce__(self) -> tuple[type, tuple]:
         return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
-
-
-class FaultMemory(NamedTuple):
-    """What :class:`FaultDetector` keeps between steps.
-
-    Fields
-    ------
-    started : a state has been seen
-    in_air : the previous state was taken in the air
-    time_s : plant time of the previous state, s
-    velocity_ned_mps : its NED velocity
-    kinematics : what the measurement needs of its attitude (planar: the body z axis in NED
-        and the ZYX Euler rates; omni: the quaternion and the body rates); () if unusable
-    rotor_speed_radps : the rotors' signed speeds the model believes at ``time_s``, rad/s
-    rotor_speed_band_radps : the same with the slowest and with the fastest lag believable
-    command_n : the thrusts commanded from ``time_s`` on, clamped to the model's limits, N
-    evidence_s : per rotor, the CUSUM statistic, s of fully weighted evidence
-    fit_numerator, fit_denominator : per rotor, the sums of the least-squares fit of rho
-        since its statistic last left zero
-    loss_fraction : per rotor, the last period's apparent loss rho as it counted (clipped,
-        less the lag band; 0 where the rotor was asked for nothing): for logs and plots
-    loss_drift : per rotor, the apparent loss that period had to exceed to count as evidence
-        (``drift_fraction`` plus the floor over the rotor's thrust)
-    statistic : the largest ``evidence_s`` over the threshold now (1: alarm)
-    peak_statistic : the largest ``statistic`` since :meth:`FaultDetector.initial_memory`
-    fault : the latched failure, or None
-    """
-
-    started: bool
-    in_air: bool
-    time_s: float
-    velocity_ned_mps: tuple[float, float, float]
-    kinematics: tuple[float, ...]
-    rotor_speed_radps: Six
-    rotor_speed_band_radps: tuple[Six, Six]
-    command_n: Six
-    evidence_s: Six
-    fit_numerator: Six
-    fit_denominator: Six
-    loss_fraction: Six
-    loss_drift: Six
-    statistic: float
-    peak_statistic: float
-    fault: RotorFault | None
 
 
 Model = Union[PlanarHexParams, OmniHexParams]  # noqa: UP007 - a runtime alias on 3.10 too
@@ -352,8 +293,8 @@ class FaultDetector:
 
     def initial_memory(self) -> FaultMemory:
         """Memory before the first state: no sample, no evidence, no fault."""
-        return FaultMemory(False, False, 0.0, (0.0, 0.0, 0.0), (), _ZERO6, (_ZERO6, _ZERO6), _ZERO6, _ZERO6,
-                           _ZERO6, _ZERO6, _ZERO6, _ZERO6, 0.0, 0.0, None)
+        return FaultMemory(False, False, 0.0, (0.0, 0.0, 0.0), _ZERO7, False, _ZERO6, (_ZERO6, _ZERO6), _ZERO6,
+                           _ZERO6, _ZERO6, _ZERO6, _ZERO6, _ZERO6, 0.0, 0.0, None)
 
     def step(
         self, state: VehicleState, commanded_thrusts_n: Sequence[float], memory: FaultMemory, in_air: bool = True
@@ -367,13 +308,13 @@ class FaultDetector:
         if memory.fault is not None:
             return memory, memory.fault
         command = self._clamp(commanded_thrusts_n)
-        kinematics = self._kinematics(state)
+        usable, kinematics = self._kinematics(state)
         if not memory.started:
             # Nothing is known of the rotors yet: take them as settled on the first command
             # (a vehicle on the ground spins up before it lifts; one started in the air
             # would otherwise see a spin-up it did not have).
             speeds = _speeds(command, self._speed_coeff)
-            fresh = FaultMemory(True, in_air, state.time_s, state.velocity_ned_mps, kinematics, speeds,
+            fresh = FaultMemory(True, in_air, state.time_s, state.velocity_ned_mps, kinematics, usable, speeds,
                                 (speeds, speeds), command, _ZERO6, _ZERO6, _ZERO6, _ZERO6, _ZERO6, 0.0,
                                 memory.peak_statistic, None)
             return fresh, None
@@ -399,7 +340,7 @@ class FaultDetector:
         if not in_air:
             evidence, numerators, denominators = _ZERO6, _ZERO6, _ZERO6
         elif (memory.in_air and 0.0 < dt <= self.settings.max_period_factor * period
-              and len(kinematics) > 0 and len(memory.kinematics) > 0):
+              and usable and memory.kinematics_usable):
             if self._omni:
                 products, informations = self._omni_fits(memory, state, kinematics, mean, dt)
             else:
@@ -407,7 +348,7 @@ class FaultDetector:
             evidence, numerators, denominators, fractions, drifts, statistic, fault = self._accumulate(
                 memory, products, informations, mean, slow, fast, dt, state.time_s)
         peak = statistic if statistic > memory.peak_statistic else memory.peak_statistic
-        new = FaultMemory(True, in_air, state.time_s, state.velocity_ned_mps, kinematics, end,
+        new = FaultMemory(True, in_air, state.time_s, state.velocity_ned_mps, kinematics, usable, end,
                           (slow_end, fast_end), command, evidence, numerators, denominators, fractions, drifts,
                           statistic, peak, fault)
         return new, fault
@@ -432,7 +373,7 @@ class FaultDetector:
         evidence = (g0, g1, g2, g3, g4, g5)
         numerators = (n0, n1, n2, n3, n4, n5)
         denominators = (d0, d1, d2, d3, d4, d5)
-        top = max(g0, g1, g2, g3, g4, g5)
+        top = max(max(max(max(max(g0, g1), g2), g3), g4), g5)
         ratio = top / s.evidence_threshold_s
         fault: RotorFault | None = None
         if ratio >= 1.0:
@@ -455,12 +396,12 @@ class FaultDetector:
                 fault)
 
     def _planar_fits(
-        self, memory: FaultMemory, state: VehicleState, kinematics: tuple[float, ...], mean: Six, dt: float
+        self, memory: FaultMemory, state: VehicleState, kinematics: Seven, mean: Six, dt: float
     ) -> tuple[Six, Six]:
         """Per rotor, ``m_i c_i' W r`` and ``m_i^2 c_i' W c_i`` of the planar residual r."""
         m, g, drag_z, mom_z, mom_y, mom_x, ix, iy, iz, ir, kt, lr, kr = self._k
-        zn0, ze0, zd0, rr0, pr0, yr0 = memory.kinematics
-        zn1, ze1, zd1, rr1, pr1, yr1 = kinematics
+        zn0, ze0, zd0, rr0, pr0, yr0, _ = memory.kinematics
+        zn1, ze1, zd1, rr1, pr1, yr1, _ = kinematics
         v0 = memory.velocity_ned_mps
         v1 = state.velocity_ned_mps
         inv_dt = 1.0 / dt
@@ -502,7 +443,7 @@ class FaultDetector:
         return products, informations
 
     def _omni_fits(
-        self, memory: FaultMemory, state: VehicleState, kinematics: tuple[float, ...], mean: Six, dt: float
+        self, memory: FaultMemory, state: VehicleState, kinematics: Seven, mean: Six, dt: float
     ) -> tuple[Six, Six]:
         """Per rotor, ``m_i (m_i - seen_i)`` and ``m_i^2``, with ``seen`` eq. 9's thrusts for
         the measured wrench (the thrust each rotor appears to have given)."""
@@ -565,20 +506,21 @@ class FaultDetector:
             _limit(float(thrusts[4]), lo, hi, nan_value), _limit(float(thrusts[5]), lo, hi, nan_value),
         )
 
-    def _kinematics(self, state: VehicleState) -> tuple[float, ...]:
-        """What the measurement needs of one state's attitude; () when it is unusable
-        (not finite, or a planar attitude near the Euler angles' singularity)."""
+    def _kinematics(self, state: VehicleState) -> tuple[bool, Seven]:
+        """What the measurement needs of one state's attitude (FaultMemory.kinematics), and
+        whether it is usable (finite, and a planar attitude away from the Euler angles'
+        singularity; all zero when not)."""
         w, x, y, z = state.quaternion
         p, q, r = state.body_rates_radps
         v = state.velocity_ned_mps
-        if not (math.isfinite(w + x + y + z) and math.isfinite(p + q + r) and math.isfinite(v[0] + v[1] + v[2])):
-            return ()
+        if not (_finite(w + x + y + z) and _finite(p + q + r) and _finite(v[0] + v[1] + v[2])):
+            return False, _ZERO7
         if self._omni:
-            return (w, x, y, z, p, q, r)
+            return True, (w, x, y, z, p, q, r)
         sin_pitch = 2.0 * (w * y - z * x)
         cos_pitch_sq = 1.0 - sin_pitch * sin_pitch
         if cos_pitch_sq < 0.0025:  # pitch within 3 deg of +-90 deg: the Euler rates blow up
-            return ()
+            return False, _ZERO7
         cp = math.sqrt(cos_pitch_sq)
         sr = 2.0 * (w * x + y * z) / cp
         cr = (1.0 - 2.0 * (x * x + y * y)) / cp
@@ -590,7 +532,7 @@ class FaultDetector:
         zn = 2.0 * (x * z + w * y)
         ze = 2.0 * (y * z - w * x)
         zd = 1.0 - 2.0 * (x * x + y * y)
-        return (zn, ze, zd, roll_rate, pitch_rate, yaw_rate)
+        return True, (zn, ze, zd, roll_rate, pitch_rate, yaw_rate, 0.0)
 
 
 def _lag_factors(dt_s: float, tau_s: float) -> LagFactors:
@@ -623,6 +565,12 @@ def _to_body(w: float, x: float, y: float, z: float, vn: float, ve: float, vd: f
 
 def _six(values: Sequence[float]) -> Six:
     return values[0], values[1], values[2], values[3], values[4], values[5]
+
+
+def _finite(x: float) -> bool:
+    """math.isfinite, which the compiled build would call through Python (isinf and isnan
+    it compiles to C)."""
+    return not (math.isinf(x) or math.isnan(x))
 
 
 def _limit(value: float, lo: float, hi: float, nan_value: float) -> float:
@@ -699,8 +647,10 @@ def _cusum(
     # Less what a slower or a faster rotor would have given less (or more).
     sign = 1.0 if mean > 0.0 else -1.0
     a, b, c = sign * mean, sign * slow, sign * fast
-    short = (a - min(a, b, c)) / a
-    extra = (max(a, b, c) - a) / a
+    # min(a, b, c) and max(a, b, c) as two-argument calls: the same value, and the compiled
+    # build makes those comparisons (it boxes three floats for a call through Python).
+    short = (a - min(min(a, b), c)) / a
+    extra = (max(max(a, b), c) - a) / a
     if fraction > short:
         fraction -= short
     elif fraction < -extra:

@@ -32,11 +32,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import Final, NamedTuple, final
 
 from hexlink.airframe import OmniHexParams, PlanarHexParams
 from hexlink.control.controllability import degraded_mode
-from hexlink.control.fault_detection import SOURCE_REPORTED, FaultDetector, FaultMemory, RotorFault
+from hexlink.control.fault_detection import FaultDetector
+from hexlink.control.fault_memory import SOURCE_REPORTED, FaultMemory, RotorFault
 from hexlink.state import VehicleState
 
 __all__ = [
@@ -138,19 +139,39 @@ def decision_effectiveness(fault: RotorFault) -> float:
     return believed_effectiveness(fault) if fault.source == SOURCE_REPORTED else 0.0
 
 
-class FaultSupervision(NamedTuple):
-    """The fault-tolerant part of a controller's memory.
+@final
+class FaultSupervision:
+    """The fault-tolerant part of a controller's memory: a value, made every control period
+    and never written after (a final class rather than a NamedTuple for the compiled build's
+    sake, as :class:`~hexlink.control.fault_memory.FaultMemory`); equal ones compare equal,
+    and it pickles and copies.
 
-    Fields
-    ------
+    Attributes
+    ----------
     detector : the detector's memory (None: no detector runs)
     response : the response in force (None: no failure known)
     new : a reported response not yet announced in a step's info (:func:`supervise`)
     """
 
-    detector: FaultMemory | None
-    response: FaultResponse | None
-    new: bool
+    __slots__ = ("detector", "new", "response")
+
+    def __init__(self, detector: FaultMemory | None, response: FaultResponse | None, new: bool) -> None:
+        self.detector: Final = detector
+        self.response: Final = response
+        self.new: Final = new
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, FaultSupervision) and self.new == other.new and self.response == other.response
+                and self.detector == other.detector)
+
+    def __hash__(self) -> int:
+        return hash((self.detector, self.response, self.new))
+
+    def __repr__(self) -> str:
+        return f"FaultSupervision({self.detector!r}, {self.response!r}, {self.new!r})"
+
+    def __reduce__(self) -> tuple[type, tuple[FaultMemory | None, FaultResponse | None, bool]]:
+        return FaultSupervision, (self.detector, self.response, self.new)
 
 
 def initial_supervision(detector: FaultDetector | None, known: FaultResponse | None = None) -> FaultSupervision:
@@ -191,7 +212,9 @@ def supervise(
     which the next step flies. Returns the new supervision and whether this step's info
     announces a response (found now, or reported since the last step)."""
     if supervision.response is not None:
-        return (supervision._replace(new=False), True) if supervision.new else (supervision, False)
+        if supervision.new:
+            return FaultSupervision(supervision.detector, supervision.response, False), True
+        return supervision, False
     if detector is None or supervision.detector is None:
         return supervision, False
     in_air = -state.position_ned_m[2] > IN_AIR_HEIGHT_M

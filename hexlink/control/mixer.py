@@ -109,16 +109,17 @@ def desaturate(
 ) -> list[float]:
     """:func:`mix_saturated` with the mixer rows and limits given (the 250 Hz form)."""
     r0, r1, r2, r3, r4, r5 = rows
-    exact = [
-        r0[0] * u1 + r0[1] * u2 + r0[2] * u3 + r0[3] * u4,
-        r1[0] * u1 + r1[1] * u2 + r1[2] * u3 + r1[3] * u4,
-        r2[0] * u1 + r2[1] * u2 + r2[2] * u3 + r2[3] * u4,
-        r3[0] * u1 + r3[1] * u2 + r3[2] * u3 + r3[3] * u4,
-        r4[0] * u1 + r4[1] * u2 + r4[2] * u3 + r4[3] * u4,
-        r5[0] * u1 + r5[1] * u2 + r5[2] * u3 + r5[3] * u4,
-    ]
-    if min(exact) >= low and max(exact) <= high:
-        return exact  # the usual case: nothing to give up
+    e0 = r0[0] * u1 + r0[1] * u2 + r0[2] * u3 + r0[3] * u4
+    e1 = r1[0] * u1 + r1[1] * u2 + r1[2] * u3 + r1[3] * u4
+    e2 = r2[0] * u1 + r2[1] * u2 + r2[2] * u3 + r2[3] * u4
+    e3 = r3[0] * u1 + r3[1] * u2 + r3[2] * u3 + r3[3] * u4
+    e4 = r4[0] * u1 + r4[1] * u2 + r4[2] * u3 + r4[3] * u4
+    e5 = r5[0] * u1 + r5[1] * u2 + r5[2] * u3 + r5[3] * u4
+    # min() and max() of the six as chains of two-argument calls: the same values (NaN
+    # included), which the compiled build compares unboxed.
+    if (min(min(min(min(min(e0, e1), e2), e3), e4), e5) >= low
+            and max(max(max(max(max(e0, e1), e2), e3), e4), e5) <= high):
+        return [e0, e1, e2, e3, e4, e5]  # the usual case: nothing to give up
     # Roll/pitch part of each thrust.
     p0 = r0[2] * u3 + r0[3] * u4
     p1 = r1[2] * u3 + r1[3] * u4

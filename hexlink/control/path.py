@@ -244,7 +244,7 @@ def _approach(gap: float, accel: float, jerk: float, tau: float) -> float:
     The last part of the gap closes exponentially with time constant ``tau``: the pure
     square-root law has infinite slope at zero and chatters between +-jerk in discrete time.
     """
-    return min(accel, math.sqrt(2.0 * jerk * gap), gap / tau)
+    return min(min(accel, math.sqrt(2.0 * jerk * gap)), gap / tau)
 
 
 def _advance(plan: PathPlan, memory: PathMemory, pn: float, pe: float, pd: float, lag: float, now_s: float):
@@ -363,12 +363,14 @@ def path_guidance_step(
     dv_along = dvn * tn + dve * te + dvd * td
     xn, xe, xd = dvn - dv_along * tn, dve - dv_along * te, dvd - dv_along * td
     gap = abs(dv_along)
-    a_along = min(leg_accel, math.sqrt(2.0 * leg_jerk * gap), gap / tau)  # see _approach
+    # see _approach; min of three as two two-argument calls (the same value), which the
+    # compiled build compares unboxed
+    a_along = min(min(leg_accel, math.sqrt(2.0 * leg_jerk * gap)), gap / tau)
     if dv_along < 0.0:
         a_along = -a_along
     cross = math.sqrt(xn * xn + xe * xe + xd * xd)
     if cross > 1e-12:
-        k = min(max_accel, math.sqrt(2.0 * max_jerk * cross), cross / tau) / cross
+        k = min(min(max_accel, math.sqrt(2.0 * max_jerk * cross)), cross / tau) / cross
         xn, xe, xd = xn * k, xe * k, xd * k
     else:
         xn = xe = xd = 0.0

@@ -98,6 +98,9 @@ class PlanarController:
     _stabilize: bool = field(init=False, repr=False, compare=False)
     _spin_constants: SpinConstants = field(init=False, repr=False, compare=False)
     _spin_gain: float = field(init=False, repr=False, compare=False)
+    # The model's thrust limits and coefficient (N, N/(rad/s)^2): read every step, and the
+    # airframe's dataclass is not compiled (each attribute read would go through Python).
+    _thrust_limits: tuple[float, float, float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         plan = path_loop.make_path_plan(self.route, self.path_gains, self.locomotion_gains,
@@ -118,6 +121,7 @@ class PlanarController:
         object.__setattr__(self, "_spin_constants", spin_constants(
             m.inertia_x_kgm2, m.inertia_y_kgm2, m.inertia_z_kgm2, m.rotor_inertia_kgm2, tau))
         object.__setattr__(self, "_spin_gain", 1.0 - math.exp(-self.control_period_s / tau) if tau > 0.0 else 1.0)
+        object.__setattr__(self, "_thrust_limits", (m.thrust_min_n, m.thrust_max_n, m.thrust_coeff_n_per_radps2))
 
     def initial_memory(self, state: VehicleState, known_failure: FaultResponse | None = None) -> PlanarMemory:
         """Memory for a plan starting at ``state``; ``known_failure``: the response to a rotor
@@ -154,12 +158,18 @@ class PlanarController:
             # back does not hold the descent (the path loop waits for a vehicle behind).
             last = self.route.vertices[-1]
             guided = state._replace(position_ned_m=(last[0], last[1], state.position_ned_m[2]))
+        # The target vertex and done are read in each branch, where the memory's type is known.
         if isinstance(guidance, path_loop.PathMemory):
-            command, guidance = path_loop.path_guidance_step(guided, self._path_plan, guidance, dt)
-        elif self._stabilize:
-            command, guidance = stabilize_loop.stabilize_guidance_step(guided, self.route, guidance, self.lelkov_gains)
+            command, path_memory = path_loop.path_guidance_step(guided, self._path_plan, guidance, dt)
+            guidance, vertex, done = path_memory, path_memory.vertex, path_memory.done
         else:
-            command, guidance = lelkov_loop.lelkov_guidance_step(guided, self.route, guidance, self.lelkov_gains, dt)
+            if self._stabilize:
+                command, lelkov_memory = stabilize_loop.stabilize_guidance_step(guided, self.route, guidance,
+                                                                                self.lelkov_gains)
+            else:
+                command, lelkov_memory = lelkov_loop.lelkov_guidance_step(guided, self.route, guidance,
+                                                                          self.lelkov_gains, dt)
+            guidance, vertex, done = lelkov_memory, lelkov_memory.vertex, lelkov_memory.done
         if disturbance is not None:
             command = _disturb(command, disturbance, dt)
         # After a rotor failure the attitude loop stiffens (recovery_gains): the paper's
@@ -169,8 +179,9 @@ class PlanarController:
         u1, u2, u3, u4, roll_d, pitch_d = out
         model = self.model
         spin = memory.spin_moments_nm
+        thrust_min, thrust_max, thrust_coeff = self._thrust_limits
         if response is None:
-            thrusts = desaturate(u1, u2, u3, u4, self._mixer_rows, model.thrust_min_n, model.thrust_max_n)
+            thrusts = desaturate(u1, u2, u3, u4, self._mixer_rows, thrust_min, thrust_max)
         else:
             effectiveness = response.effectiveness_at(state.time_s, model.motor_time_constant_s)
             if response.mode == MODE_SPINNING:
@@ -184,10 +195,9 @@ class PlanarController:
             if response.mode == MODE_SPINNING:
                 _, _, got3, got4 = achieved_wrench(thrusts, effectiveness, model)
                 spin = lagged_moments(spin, got3, got4, self._spin_gain)
-        balance = _rotor_balance(thrusts, model.thrust_coeff_n_per_radps2, self._spin_signs)
+        balance = _rotor_balance(thrusts, thrust_coeff, self._spin_signs)
         fault, announce = supervise(model, self._detector, memory.fault, state, thrusts)
-        info = PlanarStepInfo(command, (u1, u2, u3, u4), roll_d, pitch_d, guidance.vertex, guidance.done,
-                              fault.response, announce)
+        info = PlanarStepInfo(command, (u1, u2, u3, u4), roll_d, pitch_d, vertex, done, fault.response, announce)
         return thrusts, PlanarMemory(guidance, loco, balance, fault, spin), info
 
     def __reduce__(self) -> tuple[type, tuple]:
@@ -214,7 +224,8 @@ def recovery_gains(gains: LocomotionGains) -> LocomotionGains:
                                k11=max(gains.k11, k), k12=max(gains.k12, k))
 
 
-def _rotor_balance(thrusts, thrust_coeff: float, signs: tuple[float, float, float, float, float, float]) -> float:
+def _rotor_balance(thrusts: list[float], thrust_coeff: float,
+                   signs: tuple[float, float, float, float, float, float]) -> float:
     """G_r of eq. 1 (rad/s) for the commanded thrusts: the rotors' net spin, a ``P`` rotor
     (``signs`` +1.0, the seed's odd rotors) counting negative, as the plant's
     (``sim.planar_hex.rotor_wrench``); exact sign flips, so PNPNPN is bit for bit as before."""
