@@ -63,6 +63,7 @@ COMPILED_MODULES = [
     "hexlink/control/fault_allocation.py",
     "hexlink/control/omni_fault.py",
     "hexlink/control/controllability.py",
+    "hexlink/control/fault_memory.py",
     "hexlink/control/fault_detection.py",
     "hexlink/control/fault_tolerance.py",
     "hexlink/control/spinning.py",
