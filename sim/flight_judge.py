@@ -376,8 +376,8 @@ class FlightJudge:
 
     def _diverged(self, s: VehicleState) -> str | None:
         cfg = self.config
-        values = (*s.position_ned_m, *s.velocity_ned_mps, *s.quaternion, *s.body_rates_radps)
         if self.omni:
+            values = (*s.position_ned_m, *s.velocity_ned_mps, *s.quaternion, *s.body_rates_radps)
             if not all(map(math.isfinite, values)):
                 return f"the state stopped being finite at t = {s.time_s:.2f} s"
             if sum(v * v for v in s.velocity_ned_mps) > cfg.max_speed_mps ** 2:
@@ -385,9 +385,13 @@ class FlightJudge:
             if sum(v * v for v in s.body_rates_radps) > cfg.max_body_rate_radps ** 2:
                 return f"the body rate passed {cfg.max_body_rate_radps:g} rad/s at t = {s.time_s:.2f} s"
             return None
-        _, qx, qy, _ = s.quaternion
-        cos_tilt = 1.0 - 2.0 * (qx * qx + qy * qy)  # = cos(pitch) cos(roll)
-        if not all(map(math.isfinite, values)) or cos_tilt < self._cos_max_tilt:
+        p, v, q, w = s.position_ned_m, s.velocity_ned_mps, s.quaternion, s.body_rates_radps
+        cos_tilt = 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2])  # = cos(pitch) cos(roll)
+        # Every value finite: a finite sum says so at once (an inf or NaN term would make
+        # it inf or NaN); only a sum that is not asks each value (this runs every step).
+        total = p[0] + p[1] + p[2] + v[0] + v[1] + v[2] + q[0] + q[1] + q[2] + q[3] + w[0] + w[1] + w[2]
+        if cos_tilt < self._cos_max_tilt or not (math.isfinite(total)
+                                                 or all(map(math.isfinite, (*p, *v, *q, *w)))):
             return f"tilt passed {math.degrees(cfg.max_tilt_rad):.0f} deg at t = {s.time_s:.2f} s"
         return None
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 from hexlink.errors import HexlinkError
 from hexlink.estimation.memory import EskfMemory
+from hexlink.estimation.nominal import yaw_of
 from hexlink.estimation.stage import EstimationStage, SensorFrame
 from hexlink.geometry import quat_conjugate, quat_multiply, quat_to_euler, wrap_pi
 from hexlink.sensor_link import as_carried
@@ -62,13 +63,12 @@ class EstimateErrors:
         self.vertical_m2 += (pe[2] - pt[2]) ** 2
         self.velocity_mps2 += (ve[0] - vt[0]) ** 2 + (ve[1] - vt[1]) ** 2 + (ve[2] - vt[2]) ** 2
         # Roll and pitch of the error rotation about the true attitude (so a heading error
-        # does not leak into them), and the heading error itself.
-        _roll_e, _pitch_e, yaw_e = quat_to_euler(estimate.quaternion)
-        _roll_t, _pitch_t, yaw_t = quat_to_euler(truth.quaternion)
+        # does not leak into them), and the heading error itself (yaw_of: quat_to_euler's
+        # yaw, the same expression, without the roll and pitch this does not use).
         error = quat_multiply(quat_conjugate(truth.quaternion), estimate.quaternion)
         roll_err, pitch_err, _ = quat_to_euler(error)
         self.tilt_rad2 += 0.5 * (roll_err * roll_err + pitch_err * pitch_err)
-        yaw = wrap_pi(yaw_e - yaw_t)
+        yaw = wrap_pi(yaw_of(estimate.quaternion) - yaw_of(truth.quaternion))
         self.yaw_rad2 += yaw * yaw
         self.samples += 1
 

@@ -137,7 +137,8 @@ def derivative(t_s: float, x: Sequence[float], u: Sequence[float], config: Plana
 
     ``u`` are six motor thrusts in N, already within the motor limits.
     """
-    return derivative_from_wrench(t_s, _as_list(x), rotor_wrench(u, config.airframe), config)
+    t1, t2, t3, t4, t5, t6 = u
+    return derivative_from_wrench(t_s, _as_list(x), _wrench(t1, t2, t3, t4, t5, t6, config), config)
 
 
 def derivative_from_wrench(t_s: float, x: list[float], wrench: Wrench, config: PlanarPlantConfig) -> list[float]:

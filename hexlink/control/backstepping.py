@@ -38,6 +38,7 @@ __all__ = [
     "initial_locomotion_memory",
     "locomotion_constants",
     "locomotion_step",
+    "locomotion_values",
     "velocity_lag_s",
     "velocity_response_inverse",
     "velocity_response_inverse_lagged",
@@ -244,6 +245,22 @@ def locomotion_step(
     ``rotor_balance_radps`` is G_r of eq. 1 for the thrusts last applied (the rotors' net
     spin), for the gyroscopic terms of eqs. 32-33.
     """
+    (u1, u2, u3, u4, roll_d, pitch_d), new_memory = locomotion_values(state, command, memory, k, dt_s,
+                                                                      rotor_balance_radps)
+    return LocomotionOutput(u1, u2, u3, u4, roll_d, pitch_d), new_memory
+
+
+def locomotion_values(
+    state: VehicleState,
+    command: VelocityCommand,
+    memory: LocomotionMemory,
+    k: LocomotionConstants,
+    dt_s: float,
+    rotor_balance_radps: float = 0.0,
+) -> tuple[tuple[float, float, float, float, float, float], LocomotionMemory]:
+    """:func:`locomotion_step` with its output as six plain floats (U1..U4, roll_d,
+    pitch_d), the form the 250 Hz controller unpacks: compiled, a NamedTuple is made by a
+    call through Python."""
     m = k.mass_kg
     roll, pitch, yaw = quat_to_euler(state.quaternion)
     cy, sy = math.cos(yaw), math.sin(yaw)
@@ -333,4 +350,4 @@ def locomotion_step(
     u2 = iz * (z7 + k.k7 * dz7 + k.k8 * z8) - a4 - roll_rate * pitch_rate * (ix - iy)
 
     new_memory = LocomotionMemory((vn, ve, vd), pitch_d, roll_d, pitch_d_rate, roll_d_rate, True)
-    return LocomotionOutput(u1, u2, u3, u4, roll_d, pitch_d), new_memory
+    return (u1, u2, u3, u4, roll_d, pitch_d), new_memory

@@ -127,8 +127,8 @@ def desaturate(
     p3 = r3[2] * u3 + r3[3] * u4
     p4 = r4[2] * u3 + r4[3] * u4
     p5 = r5[2] * u3 + r5[3] * u4
-    lo = min(p0, p1, p2, p3, p4, p5)
-    hi = max(p0, p1, p2, p3, p4, p5)
+    lo = min(min(min(min(min(p0, p1), p2), p3), p4), p5)
+    hi = max(max(max(max(max(p0, p1), p2), p3), p4), p5)
     span = high - low
     if hi - lo > span:
         scale = span / (hi - lo)

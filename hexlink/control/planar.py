@@ -26,7 +26,7 @@ from hexlink.control.backstepping import (
     VelocityCommand,
     initial_locomotion_memory,
     locomotion_constants,
-    locomotion_step,
+    locomotion_values,
 )
 from hexlink.control.fault_allocation import FaultAllocator, achieved_wrench
 from hexlink.control.fault_detection import FaultDetector
@@ -175,7 +175,7 @@ class PlanarController:
         # After a rotor failure the attitude loop stiffens (recovery_gains): the paper's
         # settles in seconds, while a lost rotor tips this airframe in a tenth of one.
         constants = self._constants if memory.fault.response is None else self._fault_constants
-        out, loco = locomotion_step(state, command, memory.locomotion, constants, dt, memory.rotor_balance_radps)
+        out, loco = locomotion_values(state, command, memory.locomotion, constants, dt, memory.rotor_balance_radps)
         u1, u2, u3, u4, roll_d, pitch_d = out
         model = self.model
         spin = memory.spin_moments_nm

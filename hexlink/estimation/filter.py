@@ -74,9 +74,10 @@ class Eskf:
         """ESTIMATOR_STATUS figures, counters and the failure verdict."""
         return health.status(self._constants, memory)
 
-    def ready_to_arm(self, memory: EskfMemory) -> list[str]:
-        """Why the estimate is not good enough to arm (empty: it is)."""
-        return health.ready_to_arm(self._constants, memory)
+    def ready_to_arm(self, memory: EskfMemory, status: health.EstimatorStatus | None = None) -> list[str]:
+        """Why the estimate is not good enough to arm (empty: it is); ``status``: this
+        memory's :meth:`status`, if known (not computed again)."""
+        return health.ready_to_arm(self._constants, memory, status)
 
     def failure(self, memory: EskfMemory) -> str | None:
         """The failure verdict (one sentence) or None."""

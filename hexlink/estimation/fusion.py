@@ -182,8 +182,10 @@ def fuse_baro(constants: FilterConstants, memory: EskfMemory, baro: BaroSample) 
     variance = float(pht[15] - pht[2]) + s.baro_noise_m * s.baro_noise_m
     y = height - (nominal.baro_bias_m - nominal.position_ned_m[2])
     ratio, accepted, covariance, nominal = _gated_update(covariance, nominal, pht, variance, y, s.baro_gate_sigma)
-    return memory._replace(nominal=nominal, covariance=covariance,
-                           baro=_record(memory.baro, ratio, accepted, memory.time_s))
+    m = memory  # the fields written out: a NamedTuple's _replace runs as Python, 50 times a second
+    return EskfMemory(m.time_s, nominal, covariance, m.pending, m.pending_steps, m.motion, m.history, m.history_index,
+                      m.alignment, m.gps, m.gps_vel, m.gps_pos, m.gps_hgt, _record(m.baro, ratio, accepted, m.time_s),
+                      m.mag, m.const_pos, m.accel_clipped)
 
 
 def fuse_mag(constants: FilterConstants, memory: EskfMemory, mag: MagSample) -> EskfMemory:
@@ -219,8 +221,10 @@ def fuse_mag(constants: FilterConstants, memory: EskfMemory, mag: MagSample) -> 
     variance = h[0] * p6 + h[1] * p7 + h[2] * p8 + constants.heading_variance
     ratio, accepted, covariance, nominal = _gated_update(covariance, nominal, pht, variance, y,
                                                          s.heading_gate_sigma)
-    return memory._replace(nominal=nominal, covariance=covariance,
-                           mag=_record(memory.mag, ratio, accepted, memory.time_s))
+    m = memory  # as fuse_baro: the fields written out
+    return EskfMemory(m.time_s, nominal, covariance, m.pending, m.pending_steps, m.motion, m.history, m.history_index,
+                      m.alignment, m.gps, m.gps_vel, m.gps_pos, m.gps_hgt, m.baro,
+                      _record(m.mag, ratio, accepted, m.time_s), m.const_pos, m.accel_clipped)
 
 
 def _gated_update(covariance: Any, nominal: Nominal, pht: Any, variance: float, y: float,

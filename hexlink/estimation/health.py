@@ -101,6 +101,18 @@ def _time_since_gps(memory: EskfMemory) -> float:
     return memory.time_s - max(memory.gps_pos.last_fused_s, memory.gps_vel.last_fused_s)
 
 
+def _finite(x: float) -> bool:
+    return not (math.isinf(x) or math.isnan(x))  # math.isfinite, compiled to C
+
+
+def _finite3(v: tuple[float, float, float]) -> bool:
+    return _finite(v[0]) and _finite(v[1]) and _finite(v[2])
+
+
+def _rejected(what: str, for_s: float, limit_s: float) -> str:
+    return f"every {what} has been rejected for {for_s:.1f} s (limit {limit_s:g} s)"
+
+
 def failure(constants: FilterConstants, memory: EskfMemory) -> str | None:
     """The filter's failure verdict, one sentence, or None while it is healthy (always
     None before alignment): a non-finite state or covariance, a position variance above
@@ -111,25 +123,32 @@ def failure(constants: FilterConstants, memory: EskfMemory) -> str | None:
     if not memory.alignment.aligned:
         return None
     s = constants.settings
+    # The vehicle asks at every control step: each test is written out on plain floats (the
+    # compiled build would box and call through Python for a generator, math.isfinite or a
+    # three-argument max), and the covariance takes one numpy call where it is finite.
     nominal = memory.nominal
-    numbers = (*nominal.position_ned_m, *nominal.velocity_ned_mps, *nominal.quaternion,
-               *nominal.accel_bias_mps2, *nominal.gyro_bias_radps, nominal.baro_bias_m)
-    if not all(math.isfinite(x) for x in numbers):
+    q0, q1, q2, q3 = nominal.quaternion
+    if not (_finite3(nominal.position_ned_m) and _finite3(nominal.velocity_ned_mps) and _finite(q0)
+            and _finite(q1) and _finite(q2) and _finite(q3) and _finite3(nominal.accel_bias_mps2)
+            and _finite3(nominal.gyro_bias_radps) and _finite(nominal.baro_bias_m)):
         return "the navigation filter's state is no longer finite"
     p = memory.covariance
-    if not bool(np.isfinite(p).all()):
+    # A finite sum has finite terms (an inf or a NaN term makes the sum inf or NaN); only a
+    # sum that is not (a NaN, or finite terms that overflow) needs the elementwise test.
+    if not _finite(float(p.sum())) and not bool(np.isfinite(p).all()):
         return "the navigation filter's covariance is no longer finite"
-    variance = max(float(p[0, 0]), float(p[1, 1]), float(p[2, 2]))
+    variance = max(max(float(p[0, 0]), float(p[1, 1])), float(p[2, 2]))
     if variance > s.max_position_variance_m2:
         return (f"the navigation filter's position variance grew to {variance:.3g} m^2, "
                 f"above {s.max_position_variance_m2:g}")
     t = memory.time_s
     limit = s.reject_timeout_s
-    for since, what in ((memory.gps_pos.reject_since_s, "GPS position"),
-                        (memory.gps_vel.reject_since_s, "GPS velocity"),
-                        (memory.baro.reject_since_s, "barometer height")):
-        if t - since > limit:
-            return f"every {what} has been rejected for {t - since:.1f} s (limit {limit:g} s)"
+    if t - memory.gps_pos.reject_since_s > limit:
+        return _rejected("GPS position", t - memory.gps_pos.reject_since_s, limit)
+    if t - memory.gps_vel.reject_since_s > limit:
+        return _rejected("GPS velocity", t - memory.gps_vel.reject_since_s, limit)
+    if t - memory.baro.reject_since_s > limit:
+        return _rejected("barometer height", t - memory.baro.reject_since_s, limit)
     if memory.gps.used:
         dead_reckoning = _time_since_gps(memory)
         if dead_reckoning > s.no_aid_timeout_s:
@@ -175,9 +194,12 @@ def status(constants: FilterConstants, memory: EskfMemory) -> EstimatorStatus:
                            gps.quality_rejects, verdict)
 
 
-def ready_to_arm(constants: FilterConstants, memory: EskfMemory) -> list[str]:
+def ready_to_arm(constants: FilterConstants, memory: EskfMemory, known_status: EstimatorStatus | None = None
+                 ) -> list[str]:
     """Why the estimate is not good enough to arm on, each reason one phrase (as PX4's
-    preflight "EKF ..." checks); empty when it is."""
+    preflight "EKF ..." checks); empty when it is. ``known_status``: :func:`status` of this
+    memory, when the caller has it already (the verdict and the figures are taken from it
+    instead of computed again)."""
     s = constants.settings
     alignment = memory.alignment
     if not alignment.aligned:
@@ -185,7 +207,8 @@ def ready_to_arm(constants: FilterConstants, memory: EskfMemory) -> list[str]:
             return ["heading not yet aligned: no magnetometer data"]
         return [f"attitude not yet aligned: keep the vehicle still and level for {s.align_time_s:g} s"]
     reasons: list[str] = []
-    verdict = failure(constants, memory)
+    st = known_status if known_status is not None else status(constants, memory)
+    verdict = st.failure
     if verdict is not None:
         reasons.append(f"navigation filter failed: {verdict}")
     gps = memory.gps
@@ -194,7 +217,6 @@ def ready_to_arm(constants: FilterConstants, memory: EskfMemory) -> list[str]:
             reasons.append(_gps_quality_reason(constants, memory))
         else:
             reasons.append("no usable GPS fix yet")
-    st = status(constants, memory)
     if st.pos_horiz_accuracy_m > s.arm_max_eph_m:
         reasons.append(f"horizontal position accuracy {st.pos_horiz_accuracy_m:.1f} m above {s.arm_max_eph_m:g} m")
     if st.pos_vert_accuracy_m > s.arm_max_epv_m:

@@ -159,8 +159,9 @@ class EstimationStage:
         """The vehicle's view after ``frame`` (the latest of each sample kind kept from
         ``last``)."""
         eskf = self.eskf
+        status = eskf.status(memory)  # the verdict once: the arming checks take it from here
         return NavigationReport(
-            eskf.status(memory), tuple(eskf.ready_to_arm(memory)), frame.imu,
+            status, tuple(eskf.ready_to_arm(memory, status)), frame.imu,
             frame.mag if frame.mag is not None else (last.mag if last is not None else None),
             frame.baro if frame.baro is not None else (last.baro if last is not None else None),
             frame.gps if frame.gps is not None else (last.gps if last is not None else None),
