@@ -89,6 +89,8 @@ COMPILED_MODULES = [
     "hexlink/atmosphere.py",
     "hexlink/sensor_link.py",
     "sim/sensors.py",
+    # The estimate's errors against the truth: every control step of an estimate-mode run.
+    "sim/estimate_errors.py",
 ]
 
 def should_compile(setting: str | None, *, editable: bool, mypyc_importable: bool) -> bool:
