@@ -143,7 +143,8 @@ def derivative(t_s: float, x: Sequence[float], u: Sequence[float], config: Plana
 
 def derivative_from_wrench(t_s: float, x: list[float], wrench: Wrench, config: PlanarPlantConfig) -> list[float]:
     """:func:`derivative` with the rotors' ``(U1, U2, U3, U4, G_r)`` already summed: they
-    are constant over an RK4 step, so :func:`step` sums them once, not four times."""
+    are constant over an RK4 step, so :func:`step` sums them once, not four times. The
+    equations (errata 5, 8, 9, reading 16) are :func:`_rates`'s."""
     _, vn, _, ve, _, vd, yaw, yaw_rate, pitch, pitch_rate, roll, roll_rate = x
     u1, u2, u3, u4, gr = wrench
     wn, we, wd = _wind(t_s, config)

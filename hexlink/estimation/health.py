@@ -221,13 +221,20 @@ def ready_to_arm(constants: FilterConstants, memory: EskfMemory, known_status: E
         reasons.append(f"horizontal position accuracy {st.pos_horiz_accuracy_m:.1f} m above {s.arm_max_eph_m:g} m")
     if st.pos_vert_accuracy_m > s.arm_max_epv_m:
         reasons.append(f"vertical position accuracy {st.pos_vert_accuracy_m:.1f} m above {s.arm_max_epv_m:g} m")
-    for value, limit, what in ((st.vel_ratio, s.arm_max_vel_ratio, "velocity"),
-                               (st.pos_horiz_ratio, s.arm_max_pos_ratio, "horizontal position"),
-                               (st.pos_vert_ratio, s.arm_max_hgt_ratio, "height"),
-                               (st.mag_ratio, s.arm_max_yaw_ratio, "heading")):
-        if value > limit:
-            reasons.append(f"{what} innovation test ratio {value:.2f} above {limit:g}")
+    # Written out, not a loop over a tuple of tuples: the companion asks at every control step.
+    if st.vel_ratio > s.arm_max_vel_ratio:
+        reasons.append(_ratio_reason("velocity", st.vel_ratio, s.arm_max_vel_ratio))
+    if st.pos_horiz_ratio > s.arm_max_pos_ratio:
+        reasons.append(_ratio_reason("horizontal position", st.pos_horiz_ratio, s.arm_max_pos_ratio))
+    if st.pos_vert_ratio > s.arm_max_hgt_ratio:
+        reasons.append(_ratio_reason("height", st.pos_vert_ratio, s.arm_max_hgt_ratio))
+    if st.mag_ratio > s.arm_max_yaw_ratio:
+        reasons.append(_ratio_reason("heading", st.mag_ratio, s.arm_max_yaw_ratio))
     return reasons
+
+
+def _ratio_reason(what: str, ratio: float, limit: float) -> str:
+    return f"{what} innovation test ratio {ratio:.2f} above {limit:g}"
 
 
 def _gps_quality_reason(constants: FilterConstants, memory: EskfMemory) -> str:
