@@ -119,7 +119,9 @@ def propagate(covariance: Any, entries: list[float], noise: Any, symmetrize: boo
     ``noise`` is Q over the step. A new array: the one given is left as it was."""
     f = _IDENTITY.copy()
     f.put(_VARIABLE, entries)
-    p = f @ covariance @ f.T + noise
+    # ndarray.dot: the same BLAS product as ``@`` (the same numbers), without the matmul
+    # ufunc's dispatch, which costs about as much as a 16 x 16 product itself.
+    p = f.dot(covariance).dot(f.T) + noise
     return (p + p.T) * 0.5 if symmetrize else p
 
 

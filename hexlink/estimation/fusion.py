@@ -216,7 +216,7 @@ def fuse_mag(constants: FilterConstants, memory: EskfMemory, mag: MagSample) -> 
     hn, he = tp * math.cos(yaw), tp * math.sin(yaw)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_rows(nominal.quaternion)
     h = [r00 * hn + r10 * he + r20, r01 * hn + r11 * he + r21, r02 * hn + r12 * he + r22]
-    pht = covariance[:, 6:9] @ h
+    pht = covariance[:, 6:9].dot(h)  # as covariance.propagate: dot, the same product as @
     p6, p7, p8 = pht[6:9].tolist()
     variance = h[0] * p6 + h[1] * p7 + h[2] * p8 + constants.heading_variance
     ratio, accepted, covariance, nominal = _gated_update(covariance, nominal, pht, variance, y,

@@ -25,6 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from hexlink.estimation.covariance import N_STATES
 from hexlink.estimation.memory import EskfMemory
 from hexlink.estimation.propagation import FilterConstants, in_const_pos_mode
 
@@ -91,8 +92,8 @@ class EstimatorStatus(NamedTuple):
 
 def _accuracies(memory: EskfMemory) -> tuple[float, float]:
     p = memory.covariance
-    horizontal = float(p[0, 0]) + float(p[1, 1])
-    vertical = float(p[2, 2])
+    horizontal = p.item(0) + p.item(N_STATES + 1)  # P_nn + P_ee (item: a float, no numpy scalar)
+    vertical = p.item(2 * N_STATES + 2)
     return (math.sqrt(horizontal) if horizontal > 0.0 else 0.0,
             math.sqrt(vertical) if vertical > 0.0 else 0.0)
 
@@ -137,7 +138,7 @@ def failure(constants: FilterConstants, memory: EskfMemory) -> str | None:
     # sum that is not (a NaN, or finite terms that overflow) needs the elementwise test.
     if not _finite(float(p.sum())) and not bool(np.isfinite(p).all()):
         return "the navigation filter's covariance is no longer finite"
-    variance = max(max(float(p[0, 0]), float(p[1, 1])), float(p[2, 2]))
+    variance = max(max(p.item(0), p.item(N_STATES + 1)), p.item(2 * N_STATES + 2))  # P_nn, P_ee, P_dd
     if variance > s.max_position_variance_m2:
         return (f"the navigation filter's position variance grew to {variance:.3g} m^2, "
                 f"above {s.max_position_variance_m2:g}")
