@@ -64,6 +64,7 @@ COMPILED_MODULES = [
     "hexlink/control/omni_fault.py",
     "hexlink/control/omni_fault_guidance.py",
     "hexlink/control/controllability.py",
+    "hexlink/control/fault_memory.py",
     "hexlink/control/fault_detection.py",
     "hexlink/control/fault_tolerance.py",
     "hexlink/control/spinning.py",
@@ -89,6 +90,8 @@ COMPILED_MODULES = [
     "hexlink/atmosphere.py",
     "hexlink/sensor_link.py",
     "sim/sensors.py",
+    # The estimate's errors against the truth: every control step of an estimate-mode run.
+    "sim/estimate_errors.py",
 ]
 
 def should_compile(setting: str | None, *, editable: bool, mypyc_importable: bool) -> bool:

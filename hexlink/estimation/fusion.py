@@ -182,8 +182,10 @@ def fuse_baro(constants: FilterConstants, memory: EskfMemory, baro: BaroSample) 
     variance = float(pht[15] - pht[2]) + s.baro_noise_m * s.baro_noise_m
     y = height - (nominal.baro_bias_m - nominal.position_ned_m[2])
     ratio, accepted, covariance, nominal = _gated_update(covariance, nominal, pht, variance, y, s.baro_gate_sigma)
-    return memory._replace(nominal=nominal, covariance=covariance,
-                           baro=_record(memory.baro, ratio, accepted, memory.time_s))
+    m = memory  # the fields written out: a NamedTuple's _replace runs as Python, 50 times a second
+    return EskfMemory(m.time_s, nominal, covariance, m.pending, m.pending_steps, m.motion, m.history, m.history_index,
+                      m.alignment, m.gps, m.gps_vel, m.gps_pos, m.gps_hgt, _record(m.baro, ratio, accepted, m.time_s),
+                      m.mag, m.const_pos, m.accel_clipped)
 
 
 def fuse_mag(constants: FilterConstants, memory: EskfMemory, mag: MagSample) -> EskfMemory:
@@ -214,13 +216,15 @@ def fuse_mag(constants: FilterConstants, memory: EskfMemory, mag: MagSample) -> 
     hn, he = tp * math.cos(yaw), tp * math.sin(yaw)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_rows(nominal.quaternion)
     h = [r00 * hn + r10 * he + r20, r01 * hn + r11 * he + r21, r02 * hn + r12 * he + r22]
-    pht = covariance[:, 6:9] @ h
+    pht = covariance[:, 6:9].dot(h)  # as covariance.propagate: dot, the same product as @
     p6, p7, p8 = pht[6:9].tolist()
     variance = h[0] * p6 + h[1] * p7 + h[2] * p8 + constants.heading_variance
     ratio, accepted, covariance, nominal = _gated_update(covariance, nominal, pht, variance, y,
                                                          s.heading_gate_sigma)
-    return memory._replace(nominal=nominal, covariance=covariance,
-                           mag=_record(memory.mag, ratio, accepted, memory.time_s))
+    m = memory  # as fuse_baro: the fields written out
+    return EskfMemory(m.time_s, nominal, covariance, m.pending, m.pending_steps, m.motion, m.history, m.history_index,
+                      m.alignment, m.gps, m.gps_vel, m.gps_pos, m.gps_hgt, m.baro,
+                      _record(m.mag, ratio, accepted, m.time_s), m.const_pos, m.accel_clipped)
 
 
 def _gated_update(covariance: Any, nominal: Nominal, pht: Any, variance: float, y: float,
