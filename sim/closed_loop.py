@@ -27,6 +27,7 @@ from hexlink.control.route import Route, build_route
 from hexlink.controllers import plan_memory, planar_controller
 from hexlink.flight_plan import Waypoint
 from hexlink.geometry import quat_to_euler
+from hexlink.ground_contact import CONTACT_START, hover_thrust_n, touchdown_info
 from hexlink.navigation import land_plan
 from hexlink.params import Params
 from hexlink.sensor_spec import load_sensor_spec
@@ -101,6 +102,7 @@ def _fly(
     noise: CommandNoise | None,
     land_controller: Callable[[VehicleState, Sequence[Waypoint]], object] | None = None,
     navigation: OnboardNavigation | None = None,
+    hover_n: float | None = None,
 ) -> RunResult:
     """The closed loop both airframes share: judge, control, judge, integrate, repeat.
 
@@ -110,7 +112,9 @@ def _fly(
     (:func:`hexlink.navigation.land_plan`), the next step flies ``land_controller(state,
     plan)`` from its state, taking the failure over (:func:`hexlink.controllers.plan_memory`).
     The run then ends at touchdown. With ``navigation`` the controller flies on its estimate
-    (sim.onboard_navigation) and the judge on the truth."""
+    (sim.onboard_navigation) and the judge on the truth. ``hover_n`` (the controller's model's
+    hover thrust, N; None: not used) ends a descent onto a ground waypoint at ground contact,
+    as the companion's control step does (:mod:`hexlink.ground_contact`)."""
     ratio = config.physics_rate_hz // config.control_rate_hz
     memory = None
     watch = FailureWatch()
@@ -119,6 +123,7 @@ def _fly(
     wall0 = time.perf_counter()
     lost_navigation: str | None = None  # the filter's failure verdict that started a landing
     previous_down_m = 0.0
+    touchdown = CONTACT_START
     while True:
         truth = plant.vehicle_state()
         watch.on_failures(plant.failures)
@@ -144,6 +149,7 @@ def _fly(
             judge.begin_landing(truth)
         disturbance = noise.sample() if noise is not None else None
         thrusts, memory, info = controller.step(state, memory, disturbance)
+        touchdown, info = touchdown_info(touchdown, controller.route, info, state, thrusts, hover_n)
         watch.on_info(info)
         response = getattr(info, "fault_response", None)
         if navigation is not None and lost_navigation is None and not landing and land_plan_pending is None:
@@ -244,7 +250,7 @@ def fly_planar(
             return controller_factory(landing_route)
         return planar_controller(controller_name, model, landing_route, 1.0 / config.control_rate_hz)
 
-    return _fly(controller, plant, judge, config, noise, land_controller, navigation)
+    return _fly(controller, plant, judge, config, noise, land_controller, navigation, hover_thrust_n(model))
 
 
 # --- omni hex (seed 001) -----------------------------------------------------------------

@@ -11,6 +11,9 @@
   rebuilt with the new gains (:func:`hexlink.controllers.with_params`) on the same route and
   memory, so the flight goes on without a jolt; a gains marker goes to the log. A plan is
   never rebuilt for a parameter (a new route starts its reference from rest).
+* A descent onto the route's last vertex on the ground is arrived at ground contact
+  (:func:`hexlink.controllers.control_step` with the airframe's hover thrust,
+  :mod:`hexlink.ground_contact`), as in-process: the step's progress says the plan is done.
 * A rotor failure learnt goes into the controller's memory
   (:func:`hexlink.controllers.report_failure`); a controller rebuilt later takes it over
   (:func:`hexlink.controllers.plan_memory`).
@@ -32,6 +35,7 @@ from hexlink.controllers import (
     with_params,
 )
 from hexlink.flight_plan import FlightPlan, FlightProgress, PlanKind
+from hexlink.ground_contact import CONTACT_START, hover_thrust_n
 from hexlink.log_preamble import params_marker_messages, plan_marker_messages
 from hexlink.params import Params
 from hexlink.state import VehicleState
@@ -71,6 +75,9 @@ class ControllerSlot:
         self.params_version: int | None = None  # params.version the gains are from
         self.rebuilds = 0
         self.gains_changes = 0
+        # A descent onto a ground waypoint ends at ground contact (hexlink.ground_contact).
+        self._hover_n = hover_thrust_n(airframe)
+        self._touchdown = CONTACT_START
 
     def forget_plan(self) -> None:
         """Rebuild at the next step, whatever the plan (the plant restarted)."""
@@ -96,7 +103,8 @@ class ControllerSlot:
 
     def step(self, plan: FlightPlan, state: VehicleState) -> tuple[Any, Any, FlightProgress | None, bool]:
         """One control step: (thrusts N, the step's info, progress, flying)."""
-        thrusts, self.memory, info, progress, flying = control_step(self.controller, self.memory, plan, state)
+        thrusts, self.memory, info, progress, flying, self._touchdown = control_step(
+            self.controller, self.memory, plan, state, self._touchdown, self._hover_n)
         return thrusts, info, progress, flying
 
     def _rebuild(self, plan: FlightPlan, state: VehicleState, params: Params | None) -> None:

@@ -108,6 +108,7 @@ from hexlink.controllers import check_controller, default_controller
 from hexlink.estimation.sensor_input import CompanionNavigation
 from hexlink.estimation.stage import EstimationStage, preamble_tokens
 from hexlink.flight_plan import FlightPlan, FlightProgress, VehicleProtocol
+from hexlink.ground_contact import hover_thrust_n
 from hexlink.motor_outputs import MotorRange
 from hexlink.params import Params
 from hexlink.plant_link import (
@@ -159,9 +160,12 @@ def make_vehicle(airframe: Airframe, home: tuple[float, float, float] | None = N
     # The airframe's own thrust range, so that a custom airframe's motor outputs are
     # normalised by its limits (ACTUATOR_OUTPUT_STATUS, SERVO_OUTPUT_RAW).
     motors = MotorRange(airframe.thrust_min_n, airframe.thrust_max_n)
+    hover = hover_thrust_n(airframe)  # the land detector's ground contact (hexlink.ground_contact)
     if home is None:
-        return Vehicle(airframe.kind, system_id=system_id, require_signing=require_signing, motors=motors)
-    return Vehicle(airframe.kind, tuple(home), system_id=system_id, require_signing=require_signing, motors=motors)
+        return Vehicle(airframe.kind, system_id=system_id, require_signing=require_signing, motors=motors,
+                       hover_thrust_n=hover)
+    return Vehicle(airframe.kind, tuple(home), system_id=system_id, require_signing=require_signing, motors=motors,
+                   hover_thrust_n=hover)
 
 
 class CompanionCore(GroundStationFigures, InjectionFigures):

@@ -96,6 +96,11 @@ class Vehicle(RunnerCommands):
         The motors' thrust range, which normalises the thrusts in the motor telemetry
         (ACTUATOR_OUTPUT_STATUS, SERVO_OUTPUT_RAW, VFR_HUD's throttle); the default
         airframe's of ``airframe_kind`` if None.
+    hover_thrust_n : float, optional
+        The collective thrust, N, that holds the airframe still
+        (:func:`hexlink.ground_contact.hover_thrust_n`): the land detector then also takes
+        ground contact for landed while the vehicle is flown onto the ground. None (default):
+        by the height alone.
 
     Attributes
     ----------
@@ -115,6 +120,7 @@ class Vehicle(RunnerCommands):
         *,
         require_signing: bool = False,
         motors: MotorRange | None = None,
+        hover_thrust_n: float | None = None,
     ) -> None:
         if airframe_kind not in AIRFRAME_NAMES:
             raise ValueError(
@@ -139,7 +145,7 @@ class Vehicle(RunnerCommands):
         self._progress = MissionProgress()
         self._watch = StateWatch()
         self._rotor_failure_mode = ""  # the control mode after a rotor failure (on_rotor_failure)
-        self._land = LandDetector()
+        self._land = LandDetector(hover_thrust_n)
         self._link = LinkLossMonitor()
         self._navigator = Navigator(airframe_kind, home, self.params, self._transfer,
                                     self._progress, self._watch, self._land, self._outbox)
@@ -313,7 +319,8 @@ class Vehicle(RunnerCommands):
         gcs = self._gcs_clock(now_s, gcs_s)
         if state is not None and is_usable(state):
             self._outbox.note(self._watch.accept(state, now_s))
-            self._land.update(state, self._commander.armed, now_s)
+            self._land.update(state, self._commander.armed, now_s, thrusts_n,
+                              descending=self._navigator.descending_to_ground())
             breach_mode = self._fence.check(state.position_ned_m, mode=self._commander.mode,
                                             in_flight=self._commander.armed and not self._land.on_ground)
             if breach_mode is not None:

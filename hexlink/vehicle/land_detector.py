@@ -7,7 +7,13 @@ MAVLink, no clock.
 
 - On the ground: within :data:`GROUND_TOLERANCE_M` of the ground plane (down = 0, the flat
   ground at home) and slower than :data:`GROUND_SPEED_MPS`, for :data:`GROUND_DEBOUNCE_S`;
-  leaving that band is "in the air" at once. The vehicle starts on the ground.
+  or, while the vehicle is flown onto the ground (``descending``: a landing, or a last
+  waypoint on the ground as the target), landed by the evidence of ground contact
+  (:mod:`hexlink.ground_contact`: thrust well under hover and no motion, through its
+  three stages), whatever the estimated height says: a vehicle flying on an estimate that
+  puts it half a metre up is down all the same, and is disarmed after its landing; the
+  evidence then holds, disarmed too, until it fails (thrust up, or motion). Leaving the band
+  without that evidence is "in the air" at once. The vehicle starts on the ground.
 - Has flown: seen in the air while armed, or armed in the air. Only a vehicle that has
   flown (or that is landing on purpose) is disarmed automatically, so arming on the
   ground and waiting never ends in a disarm.
@@ -24,7 +30,10 @@ MAVLink, no clock.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
+from hexlink.ground_contact import CONTACT_START, contact_step
+from hexlink.ground_contact import LANDED as CONTACT_LANDED
 from hexlink.state import VehicleState
 
 __all__ = ["GROUND_DEBOUNCE_S", "GROUND_SPEED_MPS", "GROUND_TOLERANCE_M", "LANDED", "PREFLIGHT",
@@ -43,9 +52,16 @@ PREFLIGHT = "preflight"
 
 
 class LandDetector:
-    """Whether the vehicle is on the ground, whether it has flown, and when to disarm."""
+    """Whether the vehicle is on the ground, whether it has flown, and when to disarm.
 
-    def __init__(self) -> None:
+    ``hover_thrust_n``: the collective thrust, N, that holds the airframe still
+    (:func:`hexlink.ground_contact.hover_thrust_n`); None turns the ground-contact evidence
+    off (the height test alone, as for the omni-hex).
+    """
+
+    def __init__(self, hover_thrust_n: float | None = None) -> None:
+        self._hover_n = hover_thrust_n
+        self._contact = CONTACT_START
         self._on_ground = True  # the vehicle starts landed at home
         self._ground_since_s: float | None = None
         self._has_flown = False
@@ -61,8 +77,20 @@ class LandDetector:
         """Seen in the air since it was armed (or armed in the air)."""
         return self._has_flown
 
-    def update(self, state: VehicleState, armed: bool, now_s: float) -> None:
-        """Take one valid state (NED metres, m/s) at ``now_s``."""
+    def update(self, state: VehicleState, armed: bool, now_s: float, thrusts_n: Sequence[float] = (),
+               *, descending: bool = False) -> None:
+        """Take one valid state (NED metres, m/s) at ``now_s``, with the thrusts (N, one per
+        rotor) commanded on it and whether the vehicle is being flown onto the ground."""
+        # The evidence is looked for while the vehicle is flown onto the ground, and once
+        # found it holds (disarmed too: motors off and still) until it fails.
+        if self._hover_n is not None and ((descending and armed) or self._contact.stage == CONTACT_LANDED):
+            collective = 0.0
+            for thrust in thrusts_n:
+                collective += thrust
+            self._contact = contact_step(self._contact, now_s, collective / self._hover_n,
+                                         state.velocity_ned_mps, state.body_rates_radps)
+        else:
+            self._contact = CONTACT_START
         down = state.position_ned_m[2]
         speed = math.sqrt(sum(v * v for v in state.velocity_ned_mps))
         if down > -GROUND_TOLERANCE_M and speed < GROUND_SPEED_MPS:
@@ -70,6 +98,9 @@ class LandDetector:
                 self._ground_since_s = now_s
             if not self._on_ground and now_s - self._ground_since_s >= GROUND_DEBOUNCE_S:
                 self._on_ground = True
+        elif self._contact.stage == CONTACT_LANDED:
+            self._ground_since_s = None
+            self._on_ground = True  # down by the evidence, wherever the estimate puts it
         else:
             self._ground_since_s = None
             self._on_ground = False

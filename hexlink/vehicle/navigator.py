@@ -19,6 +19,7 @@ from collections.abc import Callable, Sequence
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink.flight_plan import IDLE_PLAN, FlightPlan, FlightProgress, PlanKind, Waypoint
+from hexlink.mission.feasibility import GROUND_LEVEL_M
 from hexlink.mission.items import (
     MAV_CMD_DO_SET_HOME,
     MAV_CMD_NAV_TAKEOFF,
@@ -133,6 +134,16 @@ class Navigator:
         target = self._target_waypoint()
         return (self._plan.kind in (PlanKind.RETURN, PlanKind.MISSION) and target is not None
                 and target.landing)
+
+    def descending_to_ground(self) -> bool:
+        """True while the vehicle is flown onto the ground: a landing (:meth:`landing_intended`)
+        or the plan's last waypoint, on the ground, as the target (the land detector takes
+        ground contact as landed only then, as PX4's needs a commanded descent)."""
+        if self.landing_intended():
+            return True
+        waypoints = self._plan.waypoints
+        return (self._plan.kind != PlanKind.IDLE and bool(waypoints) and self._reached >= len(waypoints) - 1
+                and waypoints[-1].position_ned_m[2] >= -GROUND_LEVEL_M)
 
     def climbing(self) -> bool:
         """True while a takeoff is flown: AUTO.TAKEOFF, or a NAV_TAKEOFF item as the target."""

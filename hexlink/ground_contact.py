@@ -1,0 +1,209 @@
+"""Ground contact: a vehicle is down when it behaves like one that stands on something.
+
+A vehicle flying on an estimate may touch the ground while its estimate still puts it half
+a metre up (the barometer's drift and the GPS's correlated height error do that), so a
+descent judged by the estimated height alone never ends: the vehicle sits on the ground
+pushing down towards a waypoint it believes is below it. What does show that it is down is
+how it behaves: its motors push well under its weight and yet it does not move. That is
+PX4's multicopter land detector (``MulticopterLandDetector``: its three stages, ground
+contact, maybe landed and landed, and its LNDMC_* thresholds); the rule here is ours, in its
+spirit, with the thresholds our controllers need (below).
+
+The stages (:func:`contact_step`), each entered once its evidence has held for
+:data:`STAGE_S`, a third of :data:`TRIGGER_TIME_S` (PX4's LNDMC_TRIG_TIME, 1 s):
+
+1. ground contact: the commanded collective thrust at most :data:`LOW_THRUST_FRACTION` of
+   the hover thrust, the vertical speed at most :data:`MAX_CLIMB_RATE_MPS` (LNDMC_Z_VEL_MAX)
+   and the horizontal speed at most :data:`MAX_HORIZONTAL_SPEED_MPS` (LNDMC_XY_VEL_MAX);
+2. maybe landed: ground contact, and roll and pitch rates at most :data:`MAX_ROTATION_RADPS`
+   (LNDMC_ROT_MAX, 20 deg/s);
+3. landed: maybe landed, held for a further :data:`STAGE_S`.
+
+Ground contact lost is "airborne" at once, and rotation lost drops back to ground contact at
+once, without blocking (as PX4's stages). From maybe landed on, the vertical-speed and
+rotation limits widen by :data:`WIDENING` (2.5, PX4's factor): on the ground the estimate's
+vertical speed is disturbed by the propellers and by the filter settling after the impact.
+
+Why 0.8 of hover and not PX4's 0.3 of its throttle range: PX4's position controller idles
+its thrust once it suspects contact, ours do not; after touchdown on an estimate 0.5 m high
+they command 0.55-0.78 of hover (``path``, ``lelkov``, ``stabilize``) or wind down to
+0.31 (``px4``). In free air a thrust of 0.8 of the weight accelerates the vehicle down at
+0.2 g, which carries its vertical speed past the 0.25 m/s limit in 0.13 s, far short of the
+second the stages need: the evidence can only hold for that long on a support.
+
+Two users, one rule:
+
+* :func:`touchdown_step` (and :func:`touchdown_info`, which marks a controller's step done
+  by it): the arrival at the last vertex of a route on the ground (a
+  mission's final ground waypoint, a landing): arrived once landed by the stages (and its
+  hold, if any, waited out there), not by the estimated position. The in-process runner (``sim.closed_loop``) and the companion's
+  control step (:func:`hexlink.controllers.control_step`) call it after every controller
+  step, so a flight ends the same way in-process and in the SITL pair.
+* :class:`hexlink.vehicle.land_detector.LandDetector`: on the ground by its height test or,
+  while the vehicle is flown onto the ground (PX4's ground contact likewise needs a
+  commanded descent), by these stages; that is what disarms it after the landing.
+
+Pure: explicit inputs (SI units, NED), immutable memory (:class:`ContactMemory`), no clock.
+Only airframes whose rotors all push along the body's z axis have a collective thrust to
+compare with their weight (:func:`hover_thrust_n`: the planar hex); the omni-hex's tilted,
+reversible rotors have none, and for it the rule is off.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+from hexlink.airframe import Airframe, PlanarHexParams
+from hexlink.control.route import Route
+from hexlink.mission.feasibility import GROUND_LEVEL_M
+from hexlink.state import VehicleState
+
+__all__ = [
+    "AIRBORNE",
+    "CONTACT_START",
+    "GROUND_CONTACT",
+    "LANDED",
+    "LOW_THRUST_FRACTION",
+    "MAX_CLIMB_RATE_MPS",
+    "MAX_HORIZONTAL_SPEED_MPS",
+    "MAX_ROTATION_RADPS",
+    "MAYBE_LANDED",
+    "STAGE_S",
+    "TRIGGER_TIME_S",
+    "WIDENING",
+    "ContactMemory",
+    "contact_step",
+    "hover_thrust_n",
+    "onto_ground_vertex",
+    "touchdown_info",
+    "touchdown_step",
+]
+
+AIRBORNE = 0
+GROUND_CONTACT = 1
+MAYBE_LANDED = 2
+LANDED = 3
+
+LOW_THRUST_FRACTION = 0.8
+"""Commanded collective thrust at most this share of the hover thrust (module docstring)."""
+MAX_CLIMB_RATE_MPS = 0.25
+"""Vertical speed, m/s, at most this (PX4's LNDMC_Z_VEL_MAX default)."""
+MAX_HORIZONTAL_SPEED_MPS = 1.5
+"""Horizontal speed, m/s, at most this (PX4's LNDMC_XY_VEL_MAX default)."""
+MAX_ROTATION_RADPS = math.radians(20.0)
+"""Roll and pitch rate (the norm), rad/s, at most this (PX4's LNDMC_ROT_MAX default)."""
+WIDENING = 2.5
+"""From maybe landed on, the vertical-speed and rotation limits are this many times wider."""
+TRIGGER_TIME_S = 1.0
+"""Airborne to landed when every condition holds throughout (PX4's LNDMC_TRIG_TIME default)."""
+STAGE_S = TRIGGER_TIME_S / 3.0
+"""Each stage's share of :data:`TRIGGER_TIME_S`, s."""
+
+_NOT_STARTED = -1.0  # since_s while no evidence holds (sim time starts at 0)
+
+
+class ContactMemory(NamedTuple):
+    """The stage (:data:`AIRBORNE` .. :data:`LANDED`) and ``since_s``: when the current stage
+    was entered, or (airborne) when the ground-contact evidence began (negative: it does not
+    hold)."""
+
+    stage: int
+    since_s: float
+
+
+CONTACT_START = ContactMemory(AIRBORNE, _NOT_STARTED)
+"""The memory of a vehicle not (yet) seen on anything."""
+
+
+def contact_step(memory: ContactMemory, now_s: float, thrust_fraction: float,
+                 velocity_ned_mps: Sequence[float], body_rates_radps: Sequence[float]) -> ContactMemory:
+    """One sample of the stages (module docstring).
+
+    Parameters
+    ----------
+    memory : the last sample's memory (:data:`CONTACT_START` at first)
+    now_s : the sample's time, s
+    thrust_fraction : commanded collective thrust over the hover thrust (the weight)
+    velocity_ned_mps : (vn, ve, vd), m/s, as the vehicle knows it (its estimate)
+    body_rates_radps : (p, q, r), rad/s
+    """
+    stage, since = memory
+    widen = WIDENING if stage >= MAYBE_LANDED else 1.0
+    vn, ve, vd = velocity_ned_mps[0], velocity_ned_mps[1], velocity_ned_mps[2]
+    contact = (thrust_fraction <= LOW_THRUST_FRACTION and abs(vd) <= MAX_CLIMB_RATE_MPS * widen
+               and vn * vn + ve * ve <= MAX_HORIZONTAL_SPEED_MPS * MAX_HORIZONTAL_SPEED_MPS)
+    if not contact:
+        return CONTACT_START
+    if stage == AIRBORNE:
+        if since < 0.0:
+            return ContactMemory(AIRBORNE, now_s)
+        return ContactMemory(GROUND_CONTACT, now_s) if now_s - since >= STAGE_S else memory
+    p, q = body_rates_radps[0], body_rates_radps[1]
+    limit = MAX_ROTATION_RADPS * widen
+    if p * p + q * q > limit * limit:
+        return ContactMemory(GROUND_CONTACT, now_s)  # rotating: maybe landed starts again
+    if stage == LANDED or now_s - since < STAGE_S:
+        return memory
+    return ContactMemory(stage + 1, now_s)
+
+
+def hover_thrust_n(airframe: Airframe) -> float | None:
+    """The collective thrust, N, that holds ``airframe`` still: its weight, for an airframe
+    whose rotors all push along body z (the planar hex); None for the omni-hex (the rule is
+    off for it)."""
+    if not isinstance(airframe, PlanarHexParams):
+        return None
+    return airframe.mass_kg * airframe.gravity_mps2
+
+
+def onto_ground_vertex(route: Route, index: int) -> bool:
+    """Whether vertex ``index`` is the route's last and on the ground (within
+    :data:`hexlink.mission.feasibility.GROUND_LEVEL_M` of down = 0): the descent that ground
+    contact ends.
+
+    The horizontal position is not tested: a vehicle on the ground cannot move, and its
+    estimate goes on wandering with the GPS's correlated error (seed 0 on paper test 4, px4:
+    1.1-1.9 m from the waypoint while it stood still), so a horizontal test would keep it
+    as stuck as the height test does. What keeps the rule to a descent is its evidence: a
+    controller commands well under hover only while it wants to go down."""
+    if index != len(route.vertices) - 1:
+        return False
+    return route.vertices[index][2] >= -GROUND_LEVEL_M
+
+
+def touchdown_step(memory: ContactMemory, route: Route, target_index: int, state: VehicleState,
+                   thrusts_n: Sequence[float], hover_n: float) -> tuple[ContactMemory, bool]:
+    """(memory, arrived): whether the controller flying ``route``, its target vertex
+    ``target_index``, has arrived on the ground at it after commanding ``thrusts_n`` (N, one
+    per rotor) on ``state`` (module docstring). ``hover_n``: :func:`hover_thrust_n`.
+
+    Arrived once landed by the stages and, if the vertex has a hold, landed for that long.
+    Flying to any other vertex, the memory starts again.
+    """
+    if not onto_ground_vertex(route, target_index):
+        return CONTACT_START, False
+    collective = 0.0
+    for thrust in thrusts_n:
+        collective += thrust
+    memory = contact_step(memory, state.time_s, collective / hover_n, state.velocity_ned_mps,
+                          state.body_rates_radps)
+    if memory.stage != LANDED:
+        return memory, False
+    hold = route.hold_s[target_index]
+    return memory, not hold > 0.0 or state.time_s - memory.since_s >= hold
+
+
+def touchdown_info(memory: ContactMemory, route: Route, info: Any, state: VehicleState,
+                   thrusts_n: Sequence[float], hover_n: float | None) -> tuple[ContactMemory, Any]:
+    """(memory, info) after a controller's step: ``info`` (its step info, a NamedTuple with
+    ``target_index`` and ``done``) marked done when :func:`touchdown_step` says it has
+    arrived on the ground; unchanged, with :data:`CONTACT_START`, when ``hover_n`` is None
+    (an airframe the rule is off for)."""
+    if hover_n is None:
+        return CONTACT_START, info
+    memory, arrived = touchdown_step(memory, route, info.target_index, state, thrusts_n, hover_n)
+    if arrived and not info.done:
+        info = info._replace(done=True)
+    return memory, info
