@@ -42,6 +42,7 @@ import dataclasses
 import json
 import math
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -77,6 +78,7 @@ __all__ = [
     "ReplayError",
     "ReplayResult",
     "add_arguments",
+    "flown_states",
     "replay",
     "run",
 ]
@@ -150,11 +152,21 @@ def _json_float(value: float) -> float | None:
 
 
 class _Replayer:
-    """The companion's control steps over a log's records, and the comparison."""
+    """The companion's control steps over a log's records, and the comparison.
 
-    def __init__(self, name: str, tolerance: float):
+    ``on_step(truth, flown, flying)``, if given, is called at every step with the plant's
+    state, the state flown on (the filter's estimate in estimate mode, else the same) and
+    whether a controller flew; ``control=False`` leaves the controllers unstepped (no
+    comparison: only the states are wanted, :func:`flown_states`)."""
+
+    def __init__(self, name: str, tolerance: float,
+                 on_step: Callable[[VehicleState, VehicleState, bool], None] | None = None,
+                 control: bool = True):
         self.name = name
         self.tolerance = tolerance
+        self.on_step = on_step
+        self.control = control
+        self.truth: VehicleState | None = None  # the plant's state of the latest ODOMETRY
         self.decoder = LogDecoder()
         self.setup: LogSetup | None = None
         self.airframe: Airframe | None = None
@@ -225,6 +237,7 @@ class _Replayer:
         state = state_from_odometry(fields)
         if state is not None:  # the companion neither steps nor answers a non-finite state
             self.state = (fields[0], state)
+            self.truth = state
 
     def _on_command(self, msg) -> None:
         """The companion's failure injection to the plant, sent the first time (confirmation
@@ -247,7 +260,12 @@ class _Replayer:
         for rotor, effectiveness in self.injections:  # as the companion core's _report_failures
             self.memory = report_failure(self.controller, self.memory, rotor, effectiveness, state.time_s)
         self.injections.clear()
-        self._compare(state, [float(c) for c in msg.controls[:MOTORS]])
+        if self.on_step is not None and self.truth is not None:
+            self.on_step(self.truth, state, self.controller is not None)
+        if self.control:
+            self._compare(state, [float(c) for c in msg.controls[:MOTORS]])
+        else:
+            self.steps += 1
         self.answered_us = time_us
 
     # -- markers -------------------------------------------------------------------------
@@ -335,6 +353,21 @@ def _read_records(path: Path) -> list[LogRecord]:
         raise ReplayError(f"{path} is damaged ({damage}), and replay needs every record of "
                           "the flight")
     return records
+
+
+def flown_states(path: str | Path, on_step: Callable[[VehicleState, VehicleState, bool], None]) -> int:
+    """Call ``on_step(truth, flown, flying)`` at every control step of the hexlink log at
+    ``path``, as replay meets them (the controllers are not stepped): the plant's state, the
+    state the companion flew on (in an estimate-mode log the filter's estimate, rebuilt from
+    the logged samples exactly as in flight) and whether a controller flew. Returns the
+    number of steps. Raises as :func:`replay` does."""
+    path = Path(path)
+    records = _read_records(path)
+    parse_preamble(records, name=str(path))
+    replayer = _Replayer(str(path), DEFAULT_TOLERANCE, on_step, control=False)
+    for _, msg in records:
+        replayer.feed(msg)
+    return replayer.steps
 
 
 def replay(path: str | Path, *, tolerance: float = DEFAULT_TOLERANCE) -> ReplayResult:

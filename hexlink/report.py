@@ -14,6 +14,11 @@ Rotor failures (:func:`logged_failures`) are listed and drawn as vertical lines 
 plots: a ground station's MAV_CMD_INJECT_FAILURE that the vehicle accepted (dashed, at its
 COMMAND_ACK), and the plant's sentence that a failure took effect (solid,
 ``rotor 3 at 0 % from t = 12.000 s``, :mod:`hexlink.failures`).
+
+A log flown on the navigation filter (``--state estimate``) also gets its estimate against
+the truth the log holds: RMS errors in the text and JSON, and a second figure
+(``NAME-estimate.png``: the horizontal track, truth and estimate, and the errors over time
+with the GPS outages shaded), by :mod:`hexlink.estimate_report`.
 """
 
 from __future__ import annotations
@@ -29,6 +34,12 @@ from pathlib import Path
 import numpy as np
 
 from hexlink.errors import UserError
+from hexlink.estimate_report import (
+    estimate_comparison,
+    estimate_lines,
+    estimate_png_path,
+    plot_comparison,
+)
 from hexlink.failures import MOTOR_FAILURE_TYPES, MOTOR_UNIT, ROTORS, parse_rotor_announcement
 from hexlink.flight_plan import Waypoint
 from hexlink.metrics import OffsetSummary, polyline_distance, summarize_offsets
@@ -300,7 +311,10 @@ def make_report(log_path: str | Path, png_path: str | Path | None = None, *,
     fraction of the flight each position message covers: the track is the one that covers
     it, see :func:`hexlink.tlog.extract_flight`), ``waypoints_ned_m``, ``offset_samples``, ``offset_window_s``, ``last_waypoint_reached``,
     ``failures`` (the rotor failures, :meth:`LoggedFailure.as_dict` each), ``notes``
-    (sentences: what is missing or was left out), ``png``.
+    (sentences: what is missing or was left out), ``png``; for a log flown on the navigation
+    filter, ``estimate_errors`` (the estimate's RMS errors against the truth and the GPS
+    outages, :mod:`hexlink.estimate_report`; None otherwise) and ``estimate_png`` (its
+    figure, ``NAME-estimate.png`` beside ``png``).
 
     Raises
     ------
@@ -320,8 +334,16 @@ def make_report(log_path: str | Path, png_path: str | Path | None = None, *,
                      "approach")
     failures = logged_failures(log_path, flight.start_time_us)
     report = _as_dict(log_path, png_path, flight, waypoints, trace, notes, failures)
+    # Flown on the navigation filter: its estimate against the truth (hexlink.estimate_report).
+    comparison = estimate_comparison(log_path, flight.start_time_us, flight.end_time_us)
+    report["estimate_errors"] = None if comparison is None else comparison.as_dict()
+    report["estimate_png"] = None
     if png_path is not None:
         _plot(flight, waypoints, trace, reason, report, Path(png_path), failures)
+        if comparison is not None:
+            report["estimate_png"] = str(estimate_png_path(png_path))
+            plot_comparison(comparison, report["estimate_png"], f"{Path(log_path).name}: the estimate "
+                            "against the truth (the plant's ODOMETRY)")
     return report
 
 
@@ -678,8 +700,11 @@ def _summary_lines(report: dict) -> list[str]:
     for failure in report["failures"]:
         lines.append(f"failure   {failure['time_s']:.3f} s: {failure['text']}"
                      + (" (plant)" if failure["kind"] == "plant" else ""))
-    if report["png"]:
-        lines.append(f"plot      {report['png']}")
+    if report.get("estimate_errors"):
+        lines += estimate_lines(report["estimate_errors"])
+    for key in ("png", "estimate_png"):
+        if report.get(key):
+            lines.append(f"plot      {report[key]}")
     return lines
 
 

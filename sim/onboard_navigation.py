@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from hexlink.errors import HexlinkError
 from hexlink.estimation.memory import EskfMemory
 from hexlink.estimation.stage import EstimationStage, SensorFrame
-from hexlink.geometry import quat_conjugate, quat_multiply, quat_to_euler, wrap_pi
+from hexlink.navigation_errors import attitude_errors, rms_figures
 from hexlink.sensor_link import as_carried
 from hexlink.sensor_spec import SensorSpec
 from hexlink.state import VehicleState
@@ -43,7 +43,9 @@ class AlignmentError(HexlinkError):
 
 @dataclass
 class EstimateErrors:
-    """Sums of squared errors of the estimate against the truth, one sample per control step."""
+    """Sums of squared errors of the estimate against the truth, one sample per control step
+    (the definitions are :mod:`hexlink.navigation_errors`', which ``hexlink report`` uses on
+    a log)."""
 
     samples: int = 0
     horizontal_m2: float = 0.0
@@ -61,29 +63,16 @@ class EstimateErrors:
         self.max_horizontal_m = max(self.max_horizontal_m, math.sqrt(horizontal))
         self.vertical_m2 += (pe[2] - pt[2]) ** 2
         self.velocity_mps2 += (ve[0] - vt[0]) ** 2 + (ve[1] - vt[1]) ** 2 + (ve[2] - vt[2]) ** 2
-        # Roll and pitch of the error rotation about the true attitude (so a heading error
-        # does not leak into them), and the heading error itself.
-        _roll_e, _pitch_e, yaw_e = quat_to_euler(estimate.quaternion)
-        _roll_t, _pitch_t, yaw_t = quat_to_euler(truth.quaternion)
-        error = quat_multiply(quat_conjugate(truth.quaternion), estimate.quaternion)
-        roll_err, pitch_err, _ = quat_to_euler(error)
+        roll_err, pitch_err, yaw = attitude_errors(estimate.quaternion, truth.quaternion)
         self.tilt_rad2 += 0.5 * (roll_err * roll_err + pitch_err * pitch_err)
-        yaw = wrap_pi(yaw_e - yaw_t)
         self.yaw_rad2 += yaw * yaw
         self.samples += 1
 
     def figures(self) -> dict[str, float]:
-        """RMS errors (m, m/s, deg), the largest horizontal error (m) and the sample count."""
-        n = max(self.samples, 1)
-        return {
-            "samples": self.samples,
-            "horizontal_rms_m": round(math.sqrt(self.horizontal_m2 / n), 4),
-            "vertical_rms_m": round(math.sqrt(self.vertical_m2 / n), 4),
-            "velocity_rms_mps": round(math.sqrt(self.velocity_mps2 / n), 4),
-            "roll_pitch_rms_deg": round(math.degrees(math.sqrt(self.tilt_rad2 / n)), 4),
-            "yaw_rms_deg": round(math.degrees(math.sqrt(self.yaw_rad2 / n)), 4),
-            "horizontal_max_m": round(self.max_horizontal_m, 4),
-        }
+        """RMS errors (m, m/s, deg), the largest horizontal error (m) and the sample count
+        (:func:`hexlink.navigation_errors.rms_figures`)."""
+        return rms_figures(self.samples, self.horizontal_m2, self.vertical_m2, self.velocity_mps2,
+                           self.tilt_rad2, self.yaw_rad2, self.max_horizontal_m)
 
 
 class OnboardNavigation:

@@ -20,6 +20,12 @@ import pytest
 from sitl_helpers import free_udp_port
 
 from hexlink.airframe import PlanarHexParams
+from hexlink.estimate_report import (
+    estimate_comparison,
+    estimate_lines,
+    estimate_png_path,
+    plot_comparison,
+)
 from hexlink.estimation.sensor_input import CompanionNavigation
 from hexlink.estimation.stage import (
     EstimationStage,
@@ -30,9 +36,12 @@ from hexlink.estimation.stage import (
 from hexlink.measurements import ImuSample
 from hexlink.mission.files import load_mission
 from hexlink.navigation import mission_to_waypoints
+from hexlink.plant_link import PLANT_COMPONENT_ID
 from hexlink.replay import replay
+from hexlink.report import make_report
 from hexlink.sensor_link import hil_sensor_values
 from hexlink.sensor_spec import load_sensor_spec
+from hexlink.tlog import extract_flight, read_tlog
 from hexlink.vehicle import DEFAULT_HOME
 from sim.closed_loop import RunConfig, fly_planar
 from sim.sitl import SitlOptions, fly_sitl
@@ -91,11 +100,18 @@ def test_sensor_seeds_change_the_flight_and_a_seed_repeats_it():
     assert a.trace.position_ned_m != c.trace.position_ned_m
 
 
-def test_the_pair_flies_on_its_filter_and_replay_reproduces_the_log_exactly(tmp_path):
-    log = tmp_path / "estimate.tlog"
+@pytest.fixture(scope="module")
+def pair_flight(tmp_path_factory):
+    """Paper test 1 flown by the SITL pair on the filter (sensor seed 3), with its log."""
+    log = tmp_path_factory.mktemp("pair") / "estimate.tlog"
     options = SitlOptions(lockstep=True, gcs_port=free_udp_port(), state_source="estimate", sensor_seed=3,
                           log_path=str(log))
     run = fly_sitl(load_mission(MISSIONS / "seed000_test1.plan"), AIRFRAME, "planar-hex", "path", options).result
+    return run, log
+
+
+def test_the_pair_flies_on_its_filter_and_replay_reproduces_the_log_exactly(pair_flight):
+    run, log = pair_flight
     assert run.status.value == "completed"
     in_process = _in_process(state_source="estimate", sensor_seed=3)
     # The same sensors and filter on the same true states: the same flight to millimetres
@@ -106,6 +122,57 @@ def test_the_pair_flies_on_its_filter_and_replay_reproduces_the_log_exactly(tmp_
     assert result.steps > 2000
     assert result.max_abs_control_diff == 0.0
     assert result.first_divergence is None
+
+
+def _sent_estimates(log):
+    """(time_us, LOCAL_POSITION_NED, the plant's ODOMETRY of that step) for every estimate
+    the vehicle sent while its controls were armed, read record by record: what the
+    report rebuilt, as the vehicle itself reported it."""
+    armed, truth, sent = set(), {}, []
+    for time_us, msg in read_tlog(log, types=("HIL_ACTUATOR_CONTROLS", "ODOMETRY", "LOCAL_POSITION_NED")):
+        kind = msg.get_type()
+        if kind == "HIL_ACTUATOR_CONTROLS" and msg.mode & 128:
+            armed.add(time_us)
+        elif kind == "ODOMETRY" and msg.get_srcComponent() == PLANT_COMPONENT_ID:
+            truth[time_us] = msg
+        elif kind == "LOCAL_POSITION_NED":
+            sent.append((time_us, msg))
+    return [(t, m, truth[t]) for t, m in sent if t in armed and t in truth]
+
+
+def test_report_measures_the_estimate_against_the_truth_the_log_holds(pair_flight, tmp_path):
+    _, log = pair_flight
+    flight = extract_flight(log)
+    comparison = estimate_comparison(log, flight.start_time_us, flight.end_time_us)
+    errors = comparison.as_dict()
+    assert errors["samples"] == len(comparison.time_s) > 2000  # every control step flown
+    # The estimate rebuilt from the logged samples is the one the vehicle flew on and sent
+    # (LOCAL_POSITION_NED, float32), and the truth is the plant's state of that step.
+    sent = _sent_estimates(log)
+    assert sent
+    at = {round(t * 1e6): k for k, t in enumerate(comparison.time_s + flight.start_time_us / 1e6)}
+    for time_us, estimate, truth in sent:
+        k = at[time_us]
+        assert comparison.estimate_ned_m[k] == pytest.approx((estimate.x, estimate.y, estimate.z), abs=1e-4)
+        assert comparison.truth_ned_m[k] == pytest.approx((truth.x, truth.y, truth.z), abs=1e-4)
+    # The in-process run of the same mission, sensors and seed measured the same errors at
+    # every step (the pair's flight is the same to millimetres; it runs on a few steps).
+    in_process = _in_process(state_source="estimate", sensor_seed=3).estimate_errors
+    for key in ("horizontal_rms_m", "vertical_rms_m", "velocity_rms_mps", "roll_pitch_rms_deg", "yaw_rms_deg",
+                "horizontal_max_m"):
+        assert errors[key] == pytest.approx(in_process[key], rel=0.03), key
+    assert errors["gps_outages_s"] == []
+    # hexlink report: the figures in its JSON and text, the figure beside its plot.
+    report = make_report(log)
+    assert report["estimate_errors"] == errors
+    assert f"horizontal {errors['horizontal_rms_m']:.3f} m" in estimate_lines(errors)[0]
+    assert estimate_png_path(tmp_path / "flight.png") == tmp_path / "flight-estimate.png"
+    png = tmp_path / "flight-estimate.png"
+    plot_comparison(comparison, png)
+    assert png.read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    # A truth-mode log (a golden one) has no estimate to compare.
+    truth = make_report(Path(__file__).parent / "data" / "planar_path_hop.tlog")
+    assert truth["estimate_errors"] is None and truth["estimate_png"] is None
 
 
 def test_a_non_finite_hil_sensor_is_counted_and_dropped():
@@ -172,14 +239,21 @@ def test_a_bad_gps_outage_is_one_sentence(text):
         gps_outages(argparse.Namespace(gps_outage=[text]))
 
 
-def test_the_pairs_navigation_failsafe_lands_and_the_launcher_says_so():
+def test_the_pairs_navigation_failsafe_lands_and_the_launcher_says_so(tmp_path):
     """The vehicle's failsafe (hexlink.vehicle.navigation_health) switches to LAND once the
     filter has dead-reckoned for too long; the launcher's judge follows the landing to its
-    touchdown, as the in-process runner does."""
+    touchdown, as the in-process runner does. ``hexlink report`` finds the outage in the log."""
+    log = tmp_path / "outage.tlog"
     options = SitlOptions(lockstep=True, gcs_port=free_udp_port(), state_source="estimate",
-                          gps_outages_s=((10.0, 60.0),))
+                          gps_outages_s=((10.0, 60.0),), log_path=str(log))
     run = fly_sitl(load_mission(MISSIONS / "seed000_test2.plan"), AIRFRAME, "planar-hex", "path", options).result
     in_process = fly_planar(_test2(), "path", AIRFRAME, RunConfig(state_source="estimate", gps_outages_s=((10.0, 60.0),)))
     assert run.status.value == in_process.status.value == "landed"
     assert "LAND" in run.reason
     assert run.flight_time_s == pytest.approx(in_process.flight_time_s, abs=0.02)
+    report = make_report(log)
+    (start, end), = report["estimate_errors"]["gps_outages_s"]
+    # The last fix valid before 10 s arrives 0.12 s late (the receiver's latency); no fix
+    # comes back before the log ends.
+    assert 9.8 <= start <= 10.2
+    assert end == pytest.approx(report["log_duration_s"], abs=0.01)
