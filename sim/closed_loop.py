@@ -241,7 +241,12 @@ def fly_planar(
         else planar_controller(controller_name, model, route, 1.0 / config.control_rate_hz)
     )
     noise = CommandNoise.from_seed(config.noise_seed) if config.noise_seed is not None else None
-    judge = FlightJudge(route, len(waypoints), config, progress=progress,
+    # The offset is measured from where the vehicle truly stands at the start
+    # (docs/missions.md#offset); flown on an estimate, the controller's route starts where
+    # the filter believes it stands, a GPS error away (the same route in truth mode).
+    judged = route if navigation is None else build_route(planar_hex.to_vehicle_state(0.0, plant.x).position_ned_m,
+                                                          waypoints)
+    judge = FlightJudge(judged, len(waypoints), config, progress=progress,
                         start_time_s=step0 / config.physics_rate_hz)
 
     def land_controller(state: VehicleState, plan: Sequence[Waypoint]) -> PlanarController | Px4Controller:

@@ -313,7 +313,12 @@ class _MissionRun:
             return
         if f.judge is None:
             controller = record.controller
-            f.judge = FlightJudge(controller.route, f.total, f.config, omni=f.omni,
+            route = controller.route
+            if record.truth is not None and record.truth is not record.state and not f.omni:
+                # Flown on an estimate: the offset is measured from where the vehicle truly
+                # stands (docs/missions.md#offset), as in-process (sim.closed_loop.fly_planar).
+                route = build_route(record.truth.position_ned_m, record.plan.waypoints)
+            f.judge = FlightJudge(route, f.total, f.config, omni=f.omni,
                                   timed_s=getattr(controller, "timed_s", None),
                                   attitude_tolerance_rad=getattr(controller, "attitude_tolerance_rad",
                                                                  DEFAULT_ATTITUDE_TOLERANCE_RAD),
