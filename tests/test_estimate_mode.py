@@ -76,8 +76,10 @@ def test_in_process_estimate_flight_completes_within_the_issues_accuracy_goals()
     # horizontal axis, time-correlated over 60 s, which no filter can remove).
     assert errors["horizontal_rms_m"] <= 3.0 * 1.24 * math.sqrt(2.0)
     # The issue's rule: path's offset on the true track is within the estimate's own
-    # horizontal error plus 0.10 m.
+    # horizontal error plus 0.10 m, the polyline starting where the vehicle truly stood
+    # (home), not a GPS error away where the filter believed it stood.
     assert run.offset.max <= errors["horizontal_max_m"] + 0.10
+    assert run.route.vertices[0] == (0.0, 0.0, 0.0)
     # And the estimate's error does show in the offset: the controller flew the estimate.
     truth = _in_process()
     assert run.offset.max > truth.offset.max + 0.1
@@ -118,6 +120,7 @@ def test_the_pair_flies_on_its_filter_and_replay_reproduces_the_log_exactly(pair
     # (the in-process runner carries the samples through MAVLink's float32 as the link does).
     assert run.offset.max == pytest.approx(in_process.offset.max, abs=0.01)
     assert run.offset.max > _in_process().offset.max + 0.1  # flown on the estimate, not the truth
+    assert run.route.vertices[0] == pytest.approx((0.0, 0.0, 0.0), abs=1e-6)  # judged from the true start
     result = replay(log)
     assert result.steps > 2000
     assert result.max_abs_control_diff == 0.0
