@@ -13,8 +13,10 @@ The stages (:func:`contact_step`), each entered once its evidence has held for
 :data:`STAGE_S`, a third of :data:`TRIGGER_TIME_S` (PX4's LNDMC_TRIG_TIME, 1 s):
 
 1. ground contact: the commanded collective thrust at most :data:`LOW_THRUST_FRACTION` of
-   the hover thrust, the vertical speed at most :data:`MAX_CLIMB_RATE_MPS` (LNDMC_Z_VEL_MAX)
-   and the horizontal speed at most :data:`MAX_HORIZONTAL_SPEED_MPS` (LNDMC_XY_VEL_MAX);
+   the hover thrust (pushing), or the estimate within :data:`GROUND_BAND_M` of the ground
+   (resting: then each stage takes a third of :data:`BAND_TRIGGER_TIME_S`); and the
+   vertical speed at most :data:`MAX_CLIMB_RATE_MPS` (LNDMC_Z_VEL_MAX) and the horizontal
+   speed at most :data:`MAX_HORIZONTAL_SPEED_MPS` (LNDMC_XY_VEL_MAX);
 2. maybe landed: ground contact, and roll and pitch rates at most :data:`MAX_ROTATION_RADPS`
    (LNDMC_ROT_MAX, 20 deg/s);
 3. landed: maybe landed, held for a further :data:`STAGE_S`.
@@ -29,7 +31,16 @@ its thrust once it suspects contact, ours do not; after touchdown on an estimate
 they command 0.55-0.78 of hover (``path``, ``lelkov``, ``stabilize``) or wind down to
 0.31 (``px4``). In free air a thrust of 0.8 of the weight accelerates the vehicle down at
 0.2 g, which carries its vertical speed past the 0.25 m/s limit in 0.13 s, far short of the
-second the stages need: the evidence can only hold for that long on a support.
+second the stages need: the evidence can only hold for that long on a support. The ground
+band is the other case: an estimate that puts the vehicle on the ground while it lands short
+of its waypoint (``lelkov``'s sloped final leg on paper test 4, sensor seed 2, touched down
+1.5 m before it): its controller then holds the height at hover thrust, and the plant holds a
+vehicle its rotors do not lift, level and still, so it could not move on. Its estimated speed
+stays near 0.3 m/s there (the touchdown's stop is not in the IMU samples), above the land
+detector's 0.3 m/s band, within LNDMC_XY_VEL_MAX. A vehicle can be in that band in flight
+too (``px4`` skims the ground for the last second of its sloped final leg on test 4 in
+truth mode, 0.6 m short of the waypoint at 0.4 m/s, and then reaches it), so resting takes
+:data:`BAND_TRIGGER_TIME_S`, as PX4 falls back to 8 s of evidence where it has less to go by.
 
 Two users, one rule:
 
@@ -62,7 +73,10 @@ from hexlink.state import VehicleState
 
 __all__ = [
     "AIRBORNE",
+    "BAND_STAGE_S",
+    "BAND_TRIGGER_TIME_S",
     "CONTACT_START",
+    "GROUND_BAND_M",
     "GROUND_CONTACT",
     "LANDED",
     "LOW_THRUST_FRACTION",
@@ -86,6 +100,8 @@ GROUND_CONTACT = 1
 MAYBE_LANDED = 2
 LANDED = 3
 
+GROUND_BAND_M = 0.15
+"""An estimate within this of down = 0 is on the ground's height (the land detector's band)."""
 LOW_THRUST_FRACTION = 0.8
 """Commanded collective thrust at most this share of the hover thrust (module docstring)."""
 MAX_CLIMB_RATE_MPS = 0.25
@@ -100,6 +116,10 @@ TRIGGER_TIME_S = 1.0
 """Airborne to landed when every condition holds throughout (PX4's LNDMC_TRIG_TIME default)."""
 STAGE_S = TRIGGER_TIME_S / 3.0
 """Each stage's share of :data:`TRIGGER_TIME_S`, s."""
+BAND_TRIGGER_TIME_S = 8.0
+"""Airborne to landed on the resting evidence alone (PX4's 8 s minimum-thrust fallback)."""
+BAND_STAGE_S = BAND_TRIGGER_TIME_S / 3.0
+"""Each stage's share of :data:`BAND_TRIGGER_TIME_S`, s."""
 
 _NOT_STARTED = -1.0  # since_s while no evidence holds (sim time starts at 0)
 
@@ -117,7 +137,7 @@ CONTACT_START = ContactMemory(AIRBORNE, _NOT_STARTED)
 """The memory of a vehicle not (yet) seen on anything."""
 
 
-def contact_step(memory: ContactMemory, now_s: float, thrust_fraction: float,
+def contact_step(memory: ContactMemory, now_s: float, thrust_fraction: float, down_m: float,
                  velocity_ned_mps: Sequence[float], body_rates_radps: Sequence[float]) -> ContactMemory:
     """One sample of the stages (module docstring).
 
@@ -126,25 +146,28 @@ def contact_step(memory: ContactMemory, now_s: float, thrust_fraction: float,
     memory : the last sample's memory (:data:`CONTACT_START` at first)
     now_s : the sample's time, s
     thrust_fraction : commanded collective thrust over the hover thrust (the weight)
+    down_m : the estimated NED down position, m (the ground is at 0)
     velocity_ned_mps : (vn, ve, vd), m/s, as the vehicle knows it (its estimate)
     body_rates_radps : (p, q, r), rad/s
     """
     stage, since = memory
     widen = WIDENING if stage >= MAYBE_LANDED else 1.0
     vn, ve, vd = velocity_ned_mps[0], velocity_ned_mps[1], velocity_ned_mps[2]
-    contact = (thrust_fraction <= LOW_THRUST_FRACTION and abs(vd) <= MAX_CLIMB_RATE_MPS * widen
+    pushing = thrust_fraction <= LOW_THRUST_FRACTION
+    contact = ((pushing or down_m > -GROUND_BAND_M) and abs(vd) <= MAX_CLIMB_RATE_MPS * widen
                and vn * vn + ve * ve <= MAX_HORIZONTAL_SPEED_MPS * MAX_HORIZONTAL_SPEED_MPS)
     if not contact:
         return CONTACT_START
+    stage_s = STAGE_S if pushing else BAND_STAGE_S
     if stage == AIRBORNE:
         if since < 0.0:
             return ContactMemory(AIRBORNE, now_s)
-        return ContactMemory(GROUND_CONTACT, now_s) if now_s - since >= STAGE_S else memory
+        return ContactMemory(GROUND_CONTACT, now_s) if now_s - since >= stage_s else memory
     p, q = body_rates_radps[0], body_rates_radps[1]
     limit = MAX_ROTATION_RADPS * widen
     if p * p + q * q > limit * limit:
         return ContactMemory(GROUND_CONTACT, now_s)  # rotating: maybe landed starts again
-    if stage == LANDED or now_s - since < STAGE_S:
+    if stage == LANDED or now_s - since < stage_s:
         return memory
     return ContactMemory(stage + 1, now_s)
 
@@ -187,8 +210,8 @@ def touchdown_step(memory: ContactMemory, route: Route, target_index: int, state
     collective = 0.0
     for thrust in thrusts_n:
         collective += thrust
-    memory = contact_step(memory, state.time_s, collective / hover_n, state.velocity_ned_mps,
-                          state.body_rates_radps)
+    memory = contact_step(memory, state.time_s, collective / hover_n, state.position_ned_m[2],
+                          state.velocity_ned_mps, state.body_rates_radps)
     if memory.stage != LANDED:
         return memory, False
     hold = route.hold_s[target_index]

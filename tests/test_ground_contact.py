@@ -24,6 +24,7 @@ from hexlink.controllers import control_step, planar_controller
 from hexlink.flight_plan import FlightPlan, PlanKind, Waypoint
 from hexlink.ground_contact import (
     AIRBORNE,
+    BAND_TRIGGER_TIME_S,
     CONTACT_START,
     GROUND_CONTACT,
     MAYBE_LANDED,
@@ -46,10 +47,10 @@ DT = 0.004
 STILL = (0.0, 0.0, 0.0)
 
 
-def _steps(memory, seconds, *, start=0.0, thrust=0.6, velocity=STILL, rates=STILL):
+def _steps(memory, seconds, *, start=0.0, thrust=0.6, down=-0.6, velocity=STILL, rates=STILL):
     t = start
     for _ in range(round(seconds / DT)):
-        memory = contact_step(memory, t, thrust, velocity, rates)
+        memory = contact_step(memory, t, thrust, down, velocity, rates)
         t += DT
     return memory, t
 
@@ -60,7 +61,7 @@ def _steps(memory, seconds, *, start=0.0, thrust=0.6, velocity=STILL, rates=STIL
 def test_the_three_stages_take_a_third_of_the_trigger_time_each():
     memory, entered, t = CONTACT_START, {}, 0.0
     for _ in range(round(1.2 / DT)):
-        memory = contact_step(memory, t, 0.6, STILL, STILL)
+        memory = contact_step(memory, t, 0.6, -0.6, STILL, STILL)
         entered.setdefault(memory.stage, t)
         t += DT
     assert entered[AIRBORNE] == 0.0  # the evidence starts, no stage yet
@@ -90,6 +91,20 @@ def test_rotation_drops_back_to_ground_contact_and_limits_widen_once_maybe_lande
     assert contact.stage == GROUND_CONTACT
     still, _ = _steps(contact, STAGE_S + 0.01, start=t, rates=(math.radians(25.0), 0.0, 0.0))
     assert still.stage == GROUND_CONTACT
+
+
+def test_an_estimate_on_the_ground_is_contact_at_hover_thrust_too():
+    # Landed short of its waypoint, the controller holds the height at hover thrust; the
+    # estimate, in the ground band, is still moving 0.3 m/s (the touchdown unseen by the IMU).
+    # Resting takes BAND_TRIGGER_TIME_S (8 s): a vehicle skimming the ground reaches its
+    # waypoint long before.
+    drifting = (0.3, 0.0, 0.02)
+    skimming, t = _steps(CONTACT_START, BAND_TRIGGER_TIME_S - 0.1, thrust=1.0, down=-0.05, velocity=drifting)
+    assert skimming.stage == MAYBE_LANDED
+    landed, _ = _steps(skimming, 0.2, start=t, thrust=1.0, down=-0.05, velocity=drifting)
+    assert landed.stage == STAGE_LANDED
+    aloft, _ = _steps(CONTACT_START, 9.0, thrust=1.0, down=-0.3, velocity=drifting)
+    assert aloft == CONTACT_START  # hovering 0.3 m up: no evidence at all
 
 
 def test_hover_thrust_is_the_planar_weight_and_none_for_the_omni_hex():

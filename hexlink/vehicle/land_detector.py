@@ -9,8 +9,8 @@ MAVLink, no clock.
   ground at home) and slower than :data:`GROUND_SPEED_MPS`, for :data:`GROUND_DEBOUNCE_S`;
   or, while the vehicle is flown onto the ground (``descending``: a landing, or a last
   waypoint on the ground as the target), landed by the evidence of ground contact
-  (:mod:`hexlink.ground_contact`: thrust well under hover and no motion, through its
-  three stages), whatever the estimated height says: a vehicle flying on an estimate that
+  (:mod:`hexlink.ground_contact`: thrust well under hover, or the estimate in the band, and
+  no motion, through its three stages), whatever the estimated height says: a vehicle flying on an estimate that
   puts it half a metre up is down all the same, and is disarmed after its landing; the
   evidence then holds, disarmed too, until it fails (thrust up, or motion). Leaving the band
   without that evidence is "in the air" at once. The vehicle starts on the ground.
@@ -32,15 +32,15 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from hexlink.ground_contact import CONTACT_START, contact_step
+from hexlink.ground_contact import CONTACT_START, GROUND_BAND_M, contact_step
 from hexlink.ground_contact import LANDED as CONTACT_LANDED
 from hexlink.state import VehicleState
 
 __all__ = ["GROUND_DEBOUNCE_S", "GROUND_SPEED_MPS", "GROUND_TOLERANCE_M", "LANDED", "PREFLIGHT",
            "LandDetector"]
 
-GROUND_TOLERANCE_M = 0.15
-"""Within this of down = 0 counts as on the ground."""
+GROUND_TOLERANCE_M = GROUND_BAND_M
+"""Within this of down = 0 counts as on the ground (0.15 m, the ground-contact rule's band)."""
 GROUND_SPEED_MPS = 0.3
 """And slower than this (the norm of the NED velocity)."""
 GROUND_DEBOUNCE_S = 0.3
@@ -87,7 +87,7 @@ class LandDetector:
             collective = 0.0
             for thrust in thrusts_n:
                 collective += thrust
-            self._contact = contact_step(self._contact, now_s, collective / self._hover_n,
+            self._contact = contact_step(self._contact, now_s, collective / self._hover_n, state.position_ned_m[2],
                                          state.velocity_ned_mps, state.body_rates_radps)
         else:
             self._contact = CONTACT_START
