@@ -27,6 +27,7 @@ from hexlink.control.route import Route, build_route
 from hexlink.controllers import plan_memory, planar_controller
 from hexlink.flight_plan import Waypoint
 from hexlink.geometry import quat_to_euler
+from hexlink.ground_contact import CONTACT_START, hover_thrust_n, touchdown_info
 from hexlink.navigation import land_plan
 from hexlink.params import Params
 from hexlink.sensor_spec import load_sensor_spec
@@ -101,6 +102,7 @@ def _fly(
     noise: CommandNoise | None,
     land_controller: Callable[[VehicleState, Sequence[Waypoint]], object] | None = None,
     navigation: OnboardNavigation | None = None,
+    hover_n: float | None = None,
 ) -> RunResult:
     """The closed loop both airframes share: judge, control, judge, integrate, repeat.
 
@@ -110,7 +112,9 @@ def _fly(
     (:func:`hexlink.navigation.land_plan`), the next step flies ``land_controller(state,
     plan)`` from its state, taking the failure over (:func:`hexlink.controllers.plan_memory`).
     The run then ends at touchdown. With ``navigation`` the controller flies on its estimate
-    (sim.onboard_navigation) and the judge on the truth."""
+    (sim.onboard_navigation) and the judge on the truth. ``hover_n`` (the controller's model's
+    hover thrust, N; None: not used) ends a descent onto a ground waypoint at ground contact,
+    as the companion's control step does (:mod:`hexlink.ground_contact`)."""
     ratio = config.physics_rate_hz // config.control_rate_hz
     memory = None
     watch = FailureWatch()
@@ -119,6 +123,7 @@ def _fly(
     wall0 = time.perf_counter()
     lost_navigation: str | None = None  # the filter's failure verdict that started a landing
     previous_down_m = 0.0
+    touchdown = CONTACT_START
     while True:
         truth = plant.vehicle_state()
         watch.on_failures(plant.failures)
@@ -144,6 +149,7 @@ def _fly(
             judge.begin_landing(truth)
         disturbance = noise.sample() if noise is not None else None
         thrusts, memory, info = controller.step(state, memory, disturbance)
+        touchdown, info = touchdown_info(touchdown, controller.route, info, state, thrusts, hover_n)
         watch.on_info(info)
         response = getattr(info, "fault_response", None)
         if navigation is not None and lost_navigation is None and not landing and land_plan_pending is None:
@@ -235,7 +241,12 @@ def fly_planar(
         else planar_controller(controller_name, model, route, 1.0 / config.control_rate_hz)
     )
     noise = CommandNoise.from_seed(config.noise_seed) if config.noise_seed is not None else None
-    judge = FlightJudge(route, len(waypoints), config, progress=progress,
+    # The offset is measured from where the vehicle truly stands at the start
+    # (docs/missions.md#offset); flown on an estimate, the controller's route starts where
+    # the filter believes it stands, a GPS error away (the same route in truth mode).
+    judged = route if navigation is None else build_route(planar_hex.to_vehicle_state(0.0, plant.x).position_ned_m,
+                                                          waypoints)
+    judge = FlightJudge(judged, len(waypoints), config, progress=progress,
                         start_time_s=step0 / config.physics_rate_hz)
 
     def land_controller(state: VehicleState, plan: Sequence[Waypoint]) -> PlanarController | Px4Controller:
@@ -244,7 +255,7 @@ def fly_planar(
             return controller_factory(landing_route)
         return planar_controller(controller_name, model, landing_route, 1.0 / config.control_rate_hz)
 
-    return _fly(controller, plant, judge, config, noise, land_controller, navigation)
+    return _fly(controller, plant, judge, config, noise, land_controller, navigation, hover_thrust_n(model))
 
 
 # --- omni hex (seed 001) -----------------------------------------------------------------

@@ -1,5 +1,7 @@
 """The estimate's errors against the truth over an estimate-mode flight (issue 13's accuracy
-figures): one sample per control step, summed as it comes (:class:`EstimateErrors`).
+figures): one sample per control step, summed as it comes (:class:`EstimateErrors`). The
+definitions are :mod:`hexlink.navigation_errors`' (which ``hexlink report`` uses on a log);
+this module computes them on plain floats, once per control step.
 
 Compiled with the plants (setup.py): :mod:`sim.onboard_navigation` adds a sample every
 control step of ``hexsim run --state estimate``.
@@ -12,6 +14,7 @@ from dataclasses import dataclass
 
 from hexlink.estimation.nominal import yaw_of
 from hexlink.geometry import quat_conjugate, quat_multiply, quat_to_euler, wrap_pi
+from hexlink.navigation_errors import rms_figures
 from hexlink.state import VehicleState
 
 __all__ = ["EstimateErrors"]
@@ -47,15 +50,8 @@ class EstimateErrors:
         self.yaw_rad2 += yaw * yaw
         self.samples += 1
 
-    def figures(self) -> dict[str, float | int]:
-        """RMS errors (m, m/s, deg), the largest horizontal error (m) and the sample count."""
-        n = max(self.samples, 1)
-        return {
-            "samples": self.samples,
-            "horizontal_rms_m": round(math.sqrt(self.horizontal_m2 / n), 4),
-            "vertical_rms_m": round(math.sqrt(self.vertical_m2 / n), 4),
-            "velocity_rms_mps": round(math.sqrt(self.velocity_mps2 / n), 4),
-            "roll_pitch_rms_deg": round(math.degrees(math.sqrt(self.tilt_rad2 / n)), 4),
-            "yaw_rms_deg": round(math.degrees(math.sqrt(self.yaw_rad2 / n)), 4),
-            "horizontal_max_m": round(self.max_horizontal_m, 4),
-        }
+    def figures(self) -> dict[str, float]:
+        """RMS errors (m, m/s, deg), the largest horizontal error (m) and the sample count
+        (:func:`hexlink.navigation_errors.rms_figures`)."""
+        return rms_figures(self.samples, self.horizontal_m2, self.vertical_m2, self.velocity_mps2,
+                           self.tilt_rad2, self.yaw_rad2, self.max_horizontal_m)
