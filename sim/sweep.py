@@ -8,8 +8,7 @@ pool (:class:`sim.sweep_pool.LocalPool` or :class:`sim.sweep_dask.DaskPool`), wr
 row as it comes back (:class:`sim.sweep_rows.RowWriter`; only this process writes). A
 progress bar with an ETA goes to stderr (tqdm).
 
-:func:`throughput` measures how many sim seconds per wall second a pool flies, against one
-run in this process (``hexlink bench``'s ``sweep`` figures).
+:mod:`sim.sweep_throughput` measures how fast a pool flies (``hexlink bench``).
 """
 
 from __future__ import annotations
@@ -23,11 +22,11 @@ from typing import Protocol
 
 from hexlink.errors import HexlinkError
 from sim import run_options
-from sim.sweep_pool import LocalPool, RunTask, fly_task
+from sim.sweep_pool import RunTask, fly_task
 from sim.sweep_rows import RowWriter, cell_row, columns
 from sim.sweep_spec import Cell, SweepSpec, SweepSpecError
 
-__all__ = ["Pool", "SweepReport", "check_cells", "run_sweep", "throughput"]
+__all__ = ["Pool", "SweepReport", "check_cells", "run_sweep"]
 
 
 class Pool(Protocol):
@@ -119,22 +118,4 @@ def run_sweep(spec: SweepSpec, out: str, pool: Pool, *, wall_timeout_s: float | 
             bar.close()
             report.wall_s = time.perf_counter() - t0
     return report
-
-
-def throughput(jobs: int, argv: Sequence[str], runs: int) -> dict:
-    """Sim seconds per wall second: ``runs`` flights of ``argv`` (``hexsim run`` options,
-    noise seeds 0 .. runs - 1 appended) on a pool of ``jobs`` workers, pool start included,
-    against the first of them flown alone in this process; ``speedup`` is the ratio (the
-    issue asks for at least 0.85 x 2 on a 2-core machine with ``jobs = 2``)."""
-    tasks = [RunTask(str(k), (*argv, f"--noise={k}")) for k in range(runs)]
-    single = fly_task(tasks[0])
-    t0 = time.perf_counter()
-    with LocalPool(jobs) as pool:
-        flown = [figures for _, figures in pool.run(tasks)]
-    wall_s = time.perf_counter() - t0
-    sim_s = sum(f["sim_time_s"] or 0.0 for f in flown)
-    single_rate = single["sim_time_s"] / single["wall_s"]
-    pool_rate = sim_s / wall_s
-    return {"jobs": jobs, "runs": runs, "single_realtime_factor": round(single_rate, 1),
-            "pool_realtime_factor": round(pool_rate, 1), "speedup": round(pool_rate / single_rate, 2)}
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 from sitl_helpers import hexsim_command, wait_until
-from sweep_helpers import DieOnceThenFly, die_on_lelkov, hop_mission
+from sweep_helpers import DieOnceThenFly, die_on_lelkov, hop_mission, imports_before_flying
 
 from sim import run_options, sweep_rows
 from sim.cli import main
@@ -232,6 +232,23 @@ def test_a_run_that_kills_its_worker_is_a_crashed_row(tmp_path, hop):
     assert report.outcomes == {"completed": 2, "crashed": 2}
     for row in sweep_rows.read_rows(out):
         assert row["outcome"] == ("crashed" if row["controller"] == "lelkov" else "completed")
+
+
+def test_workers_start_with_a_flights_imports_done_and_the_bench_counts_every_run(hop):
+    from sim.sweep_throughput import throughput
+
+    tasks = [RunTask(str(k), (hop, f"--noise={k}")) for k in range(4)]
+    with LocalPool(2) as pool:
+        pool.start()
+        flown = [figures for _, figures in pool.run(tasks, imports_before_flying)]
+    assert len({f["pid"] for f in flown}) <= 2 and all(f["outcome"] == "completed" for f in flown)
+    # Forked from the fork server that imported them (spawned workers would import them now).
+    assert all(all(f["had"].values()) for f in flown), [f["had"] for f in flown]
+    figures = throughput(2, (hop,), 4)["local"]
+    assert figures["runs"] == 4 and figures["sim_s"] == pytest.approx(4 * flown[0]["sim_time_s"], rel=0.05)
+    assert figures["pool_start_s"] > 0 and 0 < figures["cpu_share"] <= 1.05
+    assert figures["speedup"] == pytest.approx(figures["steady_realtime_factor"] / figures["single_realtime_factor"],
+                                               abs=0.02)
 
 
 def _descendants(pid: int) -> set[int]:
