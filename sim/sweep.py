@@ -45,14 +45,17 @@ class SweepReport:
     planned: int
     resumed: int
     invalid: int
-    flown: int = 0
-    outcomes: Counter = field(default_factory=Counter)
+    flown: int = 0  # runs flown
+    rows: int = 0  # rows written (cells sharing a command line share one run)
+    outcomes: Counter = field(default_factory=Counter)  # of the rows
     sim_s: float = 0.0
     wall_s: float = 0.0
 
     def line(self) -> str:
         counts = ", ".join(f"{n} {outcome}" for outcome, n in sorted(self.outcomes.items())) or "none"
-        parts = [f"{self.flown} runs flown ({counts})"]
+        parts = [f"{self.flown} runs flown ({counts})" if self.rows == self.flown else
+                 f"{self.flown} runs flown for {self.rows} rows ({counts}; cells with the same command line "
+                 "share a run)"]
         if self.resumed:
             parts.append(f"{self.resumed} already written")
         if self.invalid:
@@ -92,6 +95,9 @@ def run_sweep(spec: SweepSpec, out: str, pool: Pool, *, wall_timeout_s: float | 
               fly: Callable[[RunTask], dict] = fly_task) -> SweepReport:
     """Fly ``spec``'s cells missing from the CSV ``out`` on ``pool`` and append their rows.
 
+    Cells with the same ``hexsim run`` command line (a condition that draws nothing, under
+    several replicate labels; still air under several turbulence seeds) are flown once and
+    each gets its row with that run's figures: a flight is a function of its command line.
     A run that raises, crashes its worker or passes ``wall_timeout_s`` is a row with that
     outcome; KeyboardInterrupt stops the sweep with every finished row written (the
     caller's pool context ends the workers)."""
@@ -103,14 +109,19 @@ def run_sweep(spec: SweepSpec, out: str, pool: Pool, *, wall_timeout_s: float | 
         todo, invalid = check_cells(todo, skip_invalid)
         report.invalid = len(invalid)
         writer.open()
-        by_key = {cell.key: cell for cell in todo}
-        tasks = [RunTask(cell.key, tuple(cell.argv()), wall_timeout_s=wall_timeout_s) for cell in todo]
+        sharing: dict[tuple[str, ...], list[Cell]] = {}
+        for cell in todo:
+            sharing.setdefault(tuple(cell.argv()), []).append(cell)
+        by_key = {cells[0].key: cells for cells in sharing.values()}
+        tasks = [RunTask(cells[0].key, argv, wall_timeout_s=wall_timeout_s) for argv, cells in sharing.items()]
         bar = _progress_bar(len(tasks), progress)
         try:
             for task, figures in pool.run(tasks, fly):
-                writer.write(cell_row(by_key[task.key], figures))
+                for cell in by_key[task.key]:
+                    writer.write(cell_row(cell, figures))
+                    report.rows += 1
+                    report.outcomes[figures["outcome"]] += 1
                 report.flown += 1
-                report.outcomes[figures["outcome"]] += 1
                 report.sim_s += figures.get("sim_time_s") or 0.0
                 bar.update(1)
                 bar.set_postfix_str(", ".join(f"{n} {o}" for o, n in sorted(report.outcomes.items())), refresh=False)
