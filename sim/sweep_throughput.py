@@ -22,7 +22,9 @@ flown alone in this process, which is the issue's reference (issue 14: a pool of
   saw from the command to its last row); ``cold_speedup`` its ratio.
 * ``cpu_share``: the flights' CPU time (each worker's thread, :func:`time.thread_time`) over
   ``jobs`` times the steady wall time: how much of its cores the pool got; on a machine
-  shared with other work this, not our code, bounds ``speedup``.
+  shared with other work this, not our code, bounds ``speedup``. ``single_cpu_share`` is
+  the same of the lone run (of its one core), so that, but for the trips between
+  processes, ``speedup = jobs x (cpu_share / single_cpu_share) / cpu_per_run_ratio``.
 * ``cpu_per_run_ratio``: a run's CPU time on the pool over the same on its own: above 1
   when two runs side by side slow each other (shared caches, a hypervisor's cores).
 * ``load_average``: the machine's 1-minute load average before and after (2 cores).
@@ -54,11 +56,11 @@ def _load() -> float:
     return round(os.getloadavg()[0], 2)
 
 
-def _single(task: RunTask) -> tuple[float, float]:
-    """(realtime factor, CPU seconds per sim second) of ``task`` flown here."""
+def _single(task: RunTask) -> tuple[float, float, float]:
+    """(realtime factor, CPU seconds per sim second, share of a core) of ``task`` flown here."""
     figures = fly_timed(task)
     sim_s = figures["sim_time_s"] or 0.0
-    return sim_s / figures["task_wall_s"], figures["cpu_s"] / sim_s
+    return sim_s / figures["task_wall_s"], figures["cpu_s"] / sim_s, figures["cpu_s"] / figures["task_wall_s"]
 
 
 def _on_pool(make_pool: Callable[[], object], tasks: Sequence[RunTask], jobs: int) -> dict:
@@ -78,10 +80,12 @@ def _on_pool(make_pool: Callable[[], object], tasks: Sequence[RunTask], jobs: in
             "cpu_share": cpu_s / (jobs * (t2 - t1)), "cpu_per_sim_s": cpu_s / sim_s}
 
 
-def _figures(measured: dict, single_rate: float, single_cpu: float, jobs: int, runs: int,
+def _figures(measured: dict, single: tuple[float, float, float], jobs: int, runs: int,
              loads: tuple[float, float]) -> dict:
+    single_rate, single_cpu, single_share = single
     return {"jobs": jobs, "runs": runs, "sim_s": round(measured["sim_s"], 1),
             "single_realtime_factor": round(single_rate, 1),
+            "single_cpu_share": round(single_share, 2),
             "pool_start_s": round(measured["pool_start_s"], 2),
             "steady_wall_s": round(measured["steady_wall_s"], 2),
             "steady_realtime_factor": round(measured["steady_rate"], 1),
@@ -111,12 +115,12 @@ def throughput(jobs: int, argv: Sequence[str], runs: int, pools: Sequence[str] =
     ``dask_over_pool_cold`` that of their cold ones."""
     tasks = [RunTask(str(k), (*argv, f"--noise={k}")) for k in range(runs)]
     load0 = _load()
-    rate0, cpu0 = _single(tasks[0])
+    before = _single(tasks[0])
     measured = {kind: _on_pool(_make(kind, jobs), tasks, jobs) for kind in pools}
-    rate1, cpu1 = _single(tasks[0])
+    after = _single(tasks[0])
     loads = (load0, _load())
-    out: dict = {kind: _figures(m, max(rate0, rate1), min(cpu0, cpu1), jobs, runs, loads)
-                 for kind, m in measured.items()}
+    single = max(before, after)  # the faster of the two (its rate first), with its own CPU figures
+    out: dict = {kind: _figures(m, single, jobs, runs, loads) for kind, m in measured.items()}
     if "local" in measured and "dask" in measured:
         out["dask_over_pool"] = round(measured["dask"]["steady_rate"] / measured["local"]["steady_rate"], 2)
         out["dask_over_pool_cold"] = round(measured["dask"]["cold_rate"] / measured["local"]["cold_rate"], 2)
