@@ -43,7 +43,7 @@ OUTAGE_GAP_S = 1.0
 @dataclass(frozen=True)
 class EstimateComparison:
     """The estimate against the truth over one log's flight (times: s since the log's first
-    record, as :class:`hexlink.tlog.Flight`'s; NED m about home).
+    record, as :class:`hexlink.tlog_flight.Flight`'s; NED m about home).
 
     Attributes
     ----------

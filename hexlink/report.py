@@ -55,7 +55,8 @@ from hexlink.mission.items import (
 from hexlink.navigation import flown_mission
 from hexlink.params import Params
 from hexlink.plant_link import INJECT_FAILURE, PLANT_COMPONENT_ID
-from hexlink.tlog import Flight, extract_flight, read_tlog
+from hexlink.tlog import read_tlog
+from hexlink.tlog_flight import Flight, extract_flight
 
 __all__ = [
     "DEFAULT_ACCEPTANCE_RADIUS_M",
@@ -309,7 +310,7 @@ def make_report(log_path: str | Path, png_path: str | Path | None = None, *,
     (count), and details: ``log``, ``records``, ``log_duration_s``, ``source`` (which
     message gave the track, attitude, motors, home, mission), ``position_coverage`` (the
     fraction of the flight each position message covers: the track is the one that covers
-    it, see :func:`hexlink.tlog.extract_flight`), ``waypoints_ned_m``, ``offset_samples``, ``offset_window_s``, ``last_waypoint_reached``,
+    it, see :func:`hexlink.tlog_flight.extract_flight`), ``waypoints_ned_m``, ``offset_samples``, ``offset_window_s``, ``last_waypoint_reached``,
     ``failures`` (the rotor failures, :meth:`LoggedFailure.as_dict` each), ``notes``
     (sentences: what is missing or was left out), ``png``; for a log flown on the navigation
     filter, ``estimate_errors`` (the estimate's RMS errors against the truth and the GPS

@@ -266,7 +266,8 @@ def tlog_read_benchmarks(quick: bool = False) -> dict:
         Mission,
         MissionItem,
     )
-    from hexlink.tlog import TlogWriter, extract_flight, read_tlog
+    from hexlink.tlog import TlogWriter, read_tlog
+    from hexlink.tlog_flight import extract_flight
     from sim.closed_loop import RunConfig
     from sim.sitl import SitlOptions, fly_sitl
 

@@ -41,7 +41,8 @@ from hexlink.replay import replay
 from hexlink.report import make_report
 from hexlink.sensor_link import hil_sensor_values
 from hexlink.sensor_spec import load_sensor_spec
-from hexlink.tlog import extract_flight, read_tlog
+from hexlink.tlog import read_tlog
+from hexlink.tlog_flight import extract_flight
 from hexlink.vehicle import DEFAULT_HOME
 from sim.closed_loop import RunConfig, fly_planar
 from sim.sitl import SitlOptions, fly_sitl

@@ -352,7 +352,8 @@ def test_stopping_sitl_leaves_no_process_behind(how):
 
 
 def test_the_log_holds_every_state_and_answer_stamped_with_plant_time(tmp_path):
-    from hexlink.tlog import extract_flight, read_tlog
+    from hexlink.tlog import read_tlog
+    from hexlink.tlog_flight import extract_flight
 
     path = tmp_path / "flight.tlog"
     options = SitlOptions(lockstep=True, gcs_port=free_udp_port(), log_path=str(path))

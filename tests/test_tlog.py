@@ -12,7 +12,8 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as apm
 
 from hexlink.errors import HexlinkError
-from hexlink.tlog import TlogError, TlogWriter, extract_flight, read_tlog
+from hexlink.tlog import TlogError, TlogWriter, read_tlog
+from hexlink.tlog_flight import extract_flight
 
 SHARED_TLOGS = Path(__file__).resolve().parents[2] / "shared" / "tlogs"
 LOG_A = SHARED_TLOGS / "ardupilot_sitl_copter_a.tlog"

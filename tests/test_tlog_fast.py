@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as apm
 
-from hexlink.tlog import _TABLE_TYPES, FAST_TYPES, TlogReader, TlogWriter, read_tlog
+from hexlink.tlog import FAST_TYPES, TlogReader, TlogWriter, read_tlog
+from hexlink.tlog_flight import _TABLE_TYPES
 from hexlink.wire import MessageLayout, WireMessage
 
 DATA = Path(__file__).resolve().parent / "data"
