@@ -3,6 +3,7 @@ fail, Ctrl-C, and the Dask pool (skipped without distributed)."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shlex
@@ -267,16 +268,20 @@ def test_ctrl_c_leaves_a_valid_csv_and_no_worker(tmp_path, hop):
     out = tmp_path / "rows.csv"
     process = subprocess.Popen(hexsim_command("sweep", "--axis", f"mission={hop}", "--axis", "noise_seed=0..999",
                                               "-j", "2", "--out", str(out), "--no-progress"),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    workers: set[int] = set()
     try:
         wait_until(lambda: out.exists() and len(out.read_text().splitlines()) >= 2, 180, "a first row")
         workers = wait_until(lambda: _descendants(process.pid) or None, 30, "the worker processes")
         process.send_signal(signal.SIGINT)
         _, err = process.communicate(timeout=60)
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.communicate()
+        if process.poll() is None:  # the sweep did not stop: fail, and leave nothing running
+            for pid in workers | {process.pid}:
+                with contextlib.suppress(OSError):
+                    os.kill(pid, signal.SIGKILL)
+            with contextlib.suppress(subprocess.TimeoutExpired):  # a leaked worker may hold the pipes
+                process.communicate(timeout=10)
     assert process.returncode == 130, err
     assert "interrupted" in err and "the same command flies the rest" in err
     rows = sweep_rows.read_rows(out)
