@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-__all__ = ["console_command"]
+__all__ = ["console_command", "say"]
 
 
 def console_command(script: str, module: str) -> list[str]:
@@ -20,3 +20,11 @@ def console_command(script: str, module: str) -> list[str]:
     packages instead of the installed ones this process uses."""
     exe = Path(sys.executable).with_name(script)
     return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
+
+
+def say(line: str) -> None:
+    """``line`` on stderr in one write: pairs of a fleet share their parent's stderr, and a
+    line written in two pieces (text, then newline: print's way when stderr is unbuffered)
+    can be cut in two by another process's line."""
+    sys.stderr.write(line + "\n")
+    sys.stderr.flush()

@@ -33,7 +33,6 @@ from __future__ import annotations
 import contextlib
 import os
 import subprocess
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -60,7 +59,7 @@ from hexlink.link import DEFAULT_HOST, GCS_PORT, wait_readable
 from hexlink.mission.items import Mission
 from hexlink.navigation import flown_mission
 from hexlink.params import Params
-from hexlink.scripts import console_command
+from hexlink.scripts import console_command, say
 from hexlink.sensor_options import plant_argv_of as sensor_plant_argv
 from hexlink.sensor_spec import load_sensor_spec
 from hexlink.signing import load_signing_key
@@ -191,7 +190,7 @@ class PlantProcess:
         assert self.process is not None and self.process.stderr is not None and self.plant_lines is not None
         for raw in iter(self.process.stderr.readline, b""):
             line = raw.decode(errors="replace").rstrip("\n")
-            print(line, file=sys.stderr, flush=True)
+            say(line)
             self.plant_lines(line)
         self.process.stderr.close()
 
@@ -555,9 +554,9 @@ def serve_sitl(airframe: Airframe, airframe_name: str, controller: str | None, o
         freeze_startup_objects()
         host, port = gcs.address
         signed = ", signed" if options.signing_key is not None else ""
-        print(f"hexlink sitl: instance {options.instance} (system {system_id(options.instance)}), {airframe.kind} "
-              f"with {controller}, plant at {address[0]}:{address[1]}, ground stations on {host}:{port}{signed} "
-              "(Ctrl-C to stop)", file=sys.stderr, flush=True)
+        say(f"hexlink sitl: instance {options.instance} (system {system_id(options.instance)}), {airframe.kind} "
+            f"with {controller}, plant at {address[0]}:{address[1]}, ground stations on {host}:{port}{signed} "
+            "(Ctrl-C to stop)")
         if on_loop is not None:
             on_loop(loop)
         try:
@@ -567,4 +566,4 @@ def serve_sitl(airframe: Airframe, airframe_name: str, controller: str | None, o
                 if status is not None:
                     raise SitlError(f"the plant process ended unexpectedly (exit status {status})")
         finally:
-            print(loop_figures_line(loop), file=sys.stderr, flush=True)
+            say(loop_figures_line(loop))

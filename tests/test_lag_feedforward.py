@@ -121,6 +121,7 @@ class _Recorder:
 
     def __init__(self, controller: PlanarController):
         self.controller = controller
+        self.route = controller.route  # the runner's ground-contact rule reads the route flown
         self.samples: list[tuple[tuple[float, ...], tuple[float, ...]]] = []
 
     def initial_memory(self, state):

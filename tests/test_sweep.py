@@ -266,9 +266,16 @@ def _alive(pid: int) -> bool:
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc for the worker processes")
 def test_ctrl_c_leaves_a_valid_csv_and_no_worker(tmp_path, hop):
     out = tmp_path / "rows.csv"
-    process = subprocess.Popen(hexsim_command("sweep", "--axis", f"mission={hop}", "--axis", "noise_seed=0..999",
-                                              "-j", "2", "--out", str(out), "--no-progress"),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    # A pytest-xdist worker ignores SIGINT, and an ignored SIGINT is inherited through exec:
+    # with a handler of our own in place while the sweep starts, it starts with the default,
+    # as from a terminal.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        process = subprocess.Popen(hexsim_command("sweep", "--axis", f"mission={hop}", "--axis", "noise_seed=0..999",
+                                                  "-j", "2", "--out", str(out), "--no-progress"),
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     workers: set[int] = set()
     try:
         wait_until(lambda: out.exists() and len(out.read_text().splitlines()) >= 2, 180, "a first row")

@@ -11,7 +11,6 @@ import argparse
 import contextlib
 import dataclasses
 import signal
-import sys
 
 from hexlink import gains_file
 from hexlink.airframe import OmniHexParams, load_airframe
@@ -23,13 +22,14 @@ from hexlink.controllers import check_controller, default_controller
 from hexlink.instances import plant_port
 from hexlink.link import DEFAULT_HOST, PLANT_PORT, parse_address
 from hexlink.navigation import mission_to_waypoints
+from hexlink.scripts import say
 from hexlink.tlog import TlogWriter
 
 __all__ = ["add_arguments", "run"]
 
 
 def _stderr(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
+    say(line)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
