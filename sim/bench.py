@@ -298,9 +298,12 @@ def tlog_read_benchmarks(quick: bool = False) -> dict:
 
 
 def sweep_benchmarks(quick: bool = False) -> dict:
-    """``hexsim sweep``'s throughput: seed 000 test 4's route with the path controller and
-    the paper's noise, 8 runs on 2 worker processes (pool start included) against one run
-    alone, in sim seconds per wall second (quick: 4 runs of 10 s of sim time)."""
+    """``hexsim sweep``'s throughput (:mod:`sim.sweep_throughput`, whose docstring says what
+    each figure includes): seed 000 test 4's route with the path controller and the paper's
+    noise, 12 runs on 2 local worker processes and then on a local Dask cluster of 2 workers
+    (when distributed is installed), against one run alone before and after, in sim seconds
+    per wall second (quick: 4 runs of 10 s of sim time)."""
+    import importlib.util
     import tempfile
     from pathlib import Path
 
@@ -311,15 +314,23 @@ def sweep_benchmarks(quick: bool = False) -> dict:
         Mission,
         MissionItem,
     )
-    from sim.sweep import throughput
+    from sim.sweep_throughput import throughput
 
     items = tuple(MissionItem(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_LOCAL_NED, n, e, -h, param4=math.degrees(yaw))
                   for n, e, h, yaw in _TEST4)
+    dask = importlib.util.find_spec("distributed") is not None
     with tempfile.TemporaryDirectory() as folder:
         plan = Path(folder) / "test4.plan"
         save_mission(Mission(items, (47.397742, 8.545594, 488.0)), plan)
         argv = (str(plan), "--controller=path", *(["--max-time=10"] if quick else []))
-        return {"sweep_throughput": throughput(2, argv, 4 if quick else 8)}
+        figures = throughput(2, argv, 4 if quick else 12, ("local", "dask") if dask else ("local",))
+    out: dict = {"sweep_throughput": figures["local"]}
+    if dask:
+        out["dask_throughput"] = {**figures["dask"], "dask_over_pool": figures["dask_over_pool"],
+                                  "dask_over_pool_cold": figures["dask_over_pool_cold"]}
+    else:
+        out["dask_throughput"] = "not measured: pip install 'hexlink[cluster]'"
+    return out
 
 
 def estimate_benchmarks(quick: bool = False) -> dict:

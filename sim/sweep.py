@@ -8,8 +8,7 @@ pool (:class:`sim.sweep_pool.LocalPool` or :class:`sim.sweep_dask.DaskPool`), wr
 row as it comes back (:class:`sim.sweep_rows.RowWriter`; only this process writes). A
 progress bar with an ETA goes to stderr (tqdm).
 
-:func:`throughput` measures how many sim seconds per wall second a pool flies, against one
-run in this process (``hexlink bench``'s ``sweep`` figures).
+:mod:`sim.sweep_throughput` measures how fast a pool flies (``hexlink bench``).
 """
 
 from __future__ import annotations
@@ -23,11 +22,11 @@ from typing import Protocol
 
 from hexlink.errors import HexlinkError
 from sim import run_options
-from sim.sweep_pool import LocalPool, RunTask, fly_task
+from sim.sweep_pool import RunTask, fly_task
 from sim.sweep_rows import RowWriter, cell_row, columns
 from sim.sweep_spec import Cell, SweepSpec, SweepSpecError
 
-__all__ = ["Pool", "SweepReport", "check_cells", "run_sweep", "throughput"]
+__all__ = ["Pool", "SweepReport", "check_cells", "run_sweep"]
 
 
 class Pool(Protocol):
@@ -46,14 +45,17 @@ class SweepReport:
     planned: int
     resumed: int
     invalid: int
-    flown: int = 0
-    outcomes: Counter = field(default_factory=Counter)
+    flown: int = 0  # runs flown
+    rows: int = 0  # rows written (cells sharing a command line share one run)
+    outcomes: Counter = field(default_factory=Counter)  # of the rows
     sim_s: float = 0.0
     wall_s: float = 0.0
 
     def line(self) -> str:
         counts = ", ".join(f"{n} {outcome}" for outcome, n in sorted(self.outcomes.items())) or "none"
-        parts = [f"{self.flown} runs flown ({counts})"]
+        parts = [f"{self.flown} runs flown ({counts})" if self.rows == self.flown else
+                 f"{self.flown} runs flown for {self.rows} rows ({counts}; cells with the same command line "
+                 "share a run)"]
         if self.resumed:
             parts.append(f"{self.resumed} already written")
         if self.invalid:
@@ -93,6 +95,9 @@ def run_sweep(spec: SweepSpec, out: str, pool: Pool, *, wall_timeout_s: float | 
               fly: Callable[[RunTask], dict] = fly_task) -> SweepReport:
     """Fly ``spec``'s cells missing from the CSV ``out`` on ``pool`` and append their rows.
 
+    Cells with the same ``hexsim run`` command line (a condition that draws nothing, under
+    several replicate labels; still air under several turbulence seeds) are flown once and
+    each gets its row with that run's figures: a flight is a function of its command line.
     A run that raises, crashes its worker or passes ``wall_timeout_s`` is a row with that
     outcome; KeyboardInterrupt stops the sweep with every finished row written (the
     caller's pool context ends the workers)."""
@@ -104,14 +109,19 @@ def run_sweep(spec: SweepSpec, out: str, pool: Pool, *, wall_timeout_s: float | 
         todo, invalid = check_cells(todo, skip_invalid)
         report.invalid = len(invalid)
         writer.open()
-        by_key = {cell.key: cell for cell in todo}
-        tasks = [RunTask(cell.key, tuple(cell.argv()), wall_timeout_s=wall_timeout_s) for cell in todo]
+        sharing: dict[tuple[str, ...], list[Cell]] = {}
+        for cell in todo:
+            sharing.setdefault(tuple(cell.argv()), []).append(cell)
+        by_key = {cells[0].key: cells for cells in sharing.values()}
+        tasks = [RunTask(cells[0].key, argv, wall_timeout_s=wall_timeout_s) for argv, cells in sharing.items()]
         bar = _progress_bar(len(tasks), progress)
         try:
             for task, figures in pool.run(tasks, fly):
-                writer.write(cell_row(by_key[task.key], figures))
+                for cell in by_key[task.key]:
+                    writer.write(cell_row(cell, figures))
+                    report.rows += 1
+                    report.outcomes[figures["outcome"]] += 1
                 report.flown += 1
-                report.outcomes[figures["outcome"]] += 1
                 report.sim_s += figures.get("sim_time_s") or 0.0
                 bar.update(1)
                 bar.set_postfix_str(", ".join(f"{n} {o}" for o, n in sorted(report.outcomes.items())), refresh=False)
@@ -119,22 +129,4 @@ def run_sweep(spec: SweepSpec, out: str, pool: Pool, *, wall_timeout_s: float | 
             bar.close()
             report.wall_s = time.perf_counter() - t0
     return report
-
-
-def throughput(jobs: int, argv: Sequence[str], runs: int) -> dict:
-    """Sim seconds per wall second: ``runs`` flights of ``argv`` (``hexsim run`` options,
-    noise seeds 0 .. runs - 1 appended) on a pool of ``jobs`` workers, pool start included,
-    against the first of them flown alone in this process; ``speedup`` is the ratio (the
-    issue asks for at least 0.85 x 2 on a 2-core machine with ``jobs = 2``)."""
-    tasks = [RunTask(str(k), (*argv, f"--noise={k}")) for k in range(runs)]
-    single = fly_task(tasks[0])
-    t0 = time.perf_counter()
-    with LocalPool(jobs) as pool:
-        flown = [figures for _, figures in pool.run(tasks)]
-    wall_s = time.perf_counter() - t0
-    sim_s = sum(f["sim_time_s"] or 0.0 for f in flown)
-    single_rate = single["sim_time_s"] / single["wall_s"]
-    pool_rate = sim_s / wall_s
-    return {"jobs": jobs, "runs": runs, "single_realtime_factor": round(single_rate, 1),
-            "pool_realtime_factor": round(pool_rate, 1), "speedup": round(pool_rate / single_rate, 2)}
 

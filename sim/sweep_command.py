@@ -26,7 +26,9 @@ specification:
   spaced); mission takes glob patterns. Each cell is one `hexsim run` command line,
   recorded in its row. noise_seed and turbulence_seed are replicate labels: the seeds
   flown derive from --seed and the cell's conditions (not its controller or gains, so
-  controllers meet the same noise), unless --literal-seeds.
+  controllers meet the same noise), unless --literal-seeds. The condition axis names sets
+  of values of other axes; replicate labels its draws. Cells with the same command line
+  are flown once and share the run's figures.
 
 axes:
 {axes}
@@ -34,6 +36,13 @@ axes:
 example:
   hexsim sweep --axis 'mission=missions/seed000_test*.plan' --axis controller=path,lelkov \\
       --axis noise_seed=0..9 --axis wind=0,0,0/0,5,0 -j 2 --out runs.csv
+
+  Every planar controller under six conditions (sim/sweep_conditions.py), the drawing
+  ones with ten draws each:
+  hexsim sweep --axis 'mission=missions/seed000_test*.plan' \\
+      --axis controller=path,lelkov,px4,stabilize \\
+      --axis condition=nominal,noise,wind_turbulence,mass_inertia,rotor_lag,estimate \\
+      --axis replicate=0..9 --out compare.csv
 
   The same as a file (hexsim sweep --spec sweep.toml --out runs.csv):
     [sweep]

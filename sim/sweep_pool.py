@@ -7,9 +7,14 @@ becomes ``outcome = "error"`` with the exception in ``error``, one that flies lo
 its wall-clock limit ``outcome = "wall_timeout"``.
 
 :class:`LocalPool` runs tasks on a :class:`concurrent.futures.ProcessPoolExecutor` of
-``jobs`` spawned workers (``-j``; spawned, not forked, so no worker inherits the parent's
-threads or open files), or in this process for ``jobs = 1``. Results come back as they
-finish (:meth:`LocalPool.run`); no more are in flight than there are workers. A worker
+``jobs`` worker processes (``-j``), or in this process for ``jobs = 1``. The workers are
+forked from a fork server (:mod:`multiprocessing`'s ``forkserver``: a clean process started
+once, which imports what a flight needs, :data:`PRELOAD`, before it forks any worker), so
+a worker starts in milliseconds with nothing to import, and inherits none of the parent's
+threads or open files (where there is no fork server, as on Windows, they are spawned).
+Results come back as they finish (:meth:`LocalPool.run`); no more are in flight than
+there are workers (a run lasts seconds; the round trip to hand a worker its next one,
+about a millisecond, is not worth the runs a dead worker would take with it). A worker
 that dies breaks the pool: a new one is started and the tasks that were in flight are
 flown again one at a time, so the one that kills its worker is known; killing it
 :data:`MAX_ATTEMPTS` times more, alone, makes it ``outcome = "crashed"``. Closing the pool (also on Ctrl-C) cancels what has not
@@ -35,7 +40,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)
     from typing_extensions import Self
 
-__all__ = ["FIGURES", "MAX_ATTEMPTS", "LocalPool", "RunTask", "crashed_figures", "default_jobs", "fly_task", "saturation_fraction"]
+__all__ = ["FIGURES", "MAX_ATTEMPTS", "PRELOAD", "LocalPool", "RunTask", "crashed_figures", "default_jobs", "fly_task", "saturation_fraction"]
 
 MAX_ATTEMPTS = 2
 """How many times a task whose worker died is flown again alone, dying each time, before it
@@ -47,6 +52,13 @@ FIGURES = ("outcome", "reason", "offset_mean_m", "offset_std_m", "offset_p50_m",
            "estimate_roll_pitch_rms_deg", "estimate_yaw_rms_deg", "estimate_horizontal_max_m", "error")
 """What :func:`fly_task` returns of a run, in the order a row lists them (the estimate's
 errors against the truth: estimate-mode runs only, empty otherwise)."""
+
+PRELOAD = ("sim.sweep_pool", "sim.run_options", "numpy", "numpy.random", "numpy.ma", "secrets", "zipfile",
+           "importlib.resources.readers")
+"""What the fork server imports before it forks a worker: everything a flight imports, the
+lazy imports of a first flight included (numpy's random and masked arrays for the noise
+and the percentiles, the readers of the packaged airframe files), so that no worker pays
+for an import (a second or more per worker, under load)."""
 
 _ESTIMATE_FIGURES = {"estimate_horizontal_rms_m": "horizontal_rms_m", "estimate_vertical_rms_m": "vertical_rms_m",
                      "estimate_velocity_rms_mps": "velocity_rms_mps",
@@ -154,6 +166,16 @@ def fly_task(task: RunTask) -> dict:
             signal.signal(signal.SIGALRM, previous)
 
 
+def _worker_context() -> multiprocessing.context.BaseContext:
+    """The fork server's context with :data:`PRELOAD` (spawn where there is none)."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():  # pragma: no cover - Windows
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    # Read when the fork server starts (once per process, at the first pool).
+    context.set_forkserver_preload(list(PRELOAD))
+    return context
+
+
 def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
@@ -189,8 +211,19 @@ class LocalPool:
         self.close()
 
     def _new_executor(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(self.jobs, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_ignore_sigint)
+        return ProcessPoolExecutor(self.jobs, mp_context=_worker_context(), initializer=_ignore_sigint)
+
+    def start(self) -> None:
+        """Start every worker now and wait until each answers (a sweep need not: the first
+        runs start them; :mod:`sim.sweep_throughput` does, to time the start apart)."""
+        if self.jobs == 1:
+            return
+        if self._executor is None:
+            self._executor = self._new_executor()
+        # Each submit finding no idle worker starts one, so these start all of them.
+        futures = [self._executor.submit(os.getpid) for _ in range(self.jobs)]
+        for future in futures:
+            future.result()
 
     def run(self, tasks: Sequence[RunTask], fly: Callable[[RunTask], dict] = fly_task) -> Iterator[tuple[RunTask, dict]]:
         """Fly every task; yields ``(task, figures)`` as each finishes (any order)."""
@@ -203,28 +236,27 @@ class LocalPool:
         alone_failures: Counter[int] = Counter()
         in_flight: dict[Future, int] = {}
         while queue or suspects or in_flight:
-            if self._executor is None:
-                self._executor = self._new_executor()
-            if suspects:
-                if not in_flight:
-                    in_flight[self._executor.submit(fly, tasks[suspects[0]])] = suspects[0]
-            else:
-                # No more in flight than workers: when one dies, the tasks lost are these.
-                while queue and len(in_flight) < self.jobs:
-                    index = queue.popleft()
-                    in_flight[self._executor.submit(fly, tasks[index])] = index
+            self._hand_out(tasks, fly, queue, suspects, in_flight)
             done, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+            finished: list[int] = []
+            figures_of: dict[int, dict] = {}
             broken: list[int] = []
             for future in done:
                 index = in_flight.pop(future)
                 try:
-                    figures = future.result()
+                    figures_of[index] = future.result()
                 except BrokenProcessPool:
                     broken.append(index)
                     continue
+                finished.append(index)
                 if suspects and suspects[0] == index:
                     suspects.popleft()
-                yield tasks[index], figures
+            if not broken:
+                # The idle workers' next runs go out before the caller handles these
+                # (writes a row, draws the bar), so no worker waits on it.
+                self._hand_out(tasks, fly, queue, suspects, in_flight)
+            for index in finished:
+                yield tasks[index], figures_of[index]
             if not broken:
                 continue
             alone = not in_flight and len(broken) == 1 and bool(suspects) and suspects[0] == broken[0]
@@ -239,6 +271,20 @@ class LocalPool:
                     yield tasks[index], crashed_figures(alone_failures[index] + 1)
             else:
                 suspects.extend(index for index in broken if index not in suspects)
+
+    def _hand_out(self, tasks: Sequence[RunTask], fly: Callable[[RunTask], dict], queue: deque[int],
+                  suspects: deque[int], in_flight: dict[Future, int]) -> None:
+        """Submit runs until every worker has one (the first suspect alone while any are
+        left: when a worker dies, the runs lost are the ones in flight)."""
+        if self._executor is None:
+            self._executor = self._new_executor()
+        if suspects:
+            if not in_flight:
+                in_flight[self._executor.submit(fly, tasks[suspects[0]])] = suspects[0]
+            return
+        while queue and len(in_flight) < self.jobs:
+            index = queue.popleft()
+            in_flight[self._executor.submit(fly, tasks[index])] = index
 
     def _discard_executor(self) -> None:
         executor, self._executor = self._executor, None

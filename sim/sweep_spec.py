@@ -43,6 +43,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from hexlink.errors import HexlinkError, UserError
+from sim.sweep_conditions import CONDITIONS, condition_settings, set_axes
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -231,6 +232,10 @@ AXES: dict[str, Axis] = {axis.name: axis for axis in (
          _flag("--sensors")),
     Axis("sensor_seed", "K|A..B", "sensor noise replicate K (estimate mode)", _expand_whole, lambda value: [],
          replicate=True),
+    Axis("condition", "NAME", "a named set of conditions: " + ", ".join(CONDITIONS) + " (sim/sweep_conditions.py)",
+         _choice(*CONDITIONS), lambda value: []),
+    Axis("replicate", "K|A..B", "replicate K of the draws a condition makes (noise, turbulence, sensors)",
+         _expand_whole, lambda value: [], replicate=True),
 )}
 """Every sweep axis, in the order a cell's command line and its row list them."""
 
@@ -282,6 +287,15 @@ class Cell:
     def value_map(self) -> dict[str, str]:
         return dict(self.values)
 
+    def settings(self) -> tuple[tuple[str, str], ...]:
+        """The values the cell flies, in :data:`AXES` order: its own, and those its
+        ``condition`` sets (:mod:`sim.sweep_conditions`)."""
+        values = self.value_map()
+        if "condition" not in values:
+            return self.values
+        values.update(condition_settings(values["condition"], values.get("replicate")))
+        return tuple((name, values[name]) for name in AXES if name in values)
+
     @property
     def seed_key(self) -> str:
         """The canonical text of the seeded axes only (see the module docstring)."""
@@ -289,7 +303,7 @@ class Cell:
 
     def seeds(self) -> dict[str, int | None]:
         """The seed each random source flies in this cell (None: it does not draw)."""
-        values = self.value_map()
+        values = dict(self.settings())
         out: dict[str, int | None] = {}
         for source in SEED_SOURCES:
             if not source.flown(values):
@@ -304,7 +318,7 @@ class Cell:
     def argv(self) -> list[str]:
         """The ``hexsim run`` arguments that fly this cell."""
         argv: list[str] = []
-        for name, value in self.values:
+        for name, value in self.settings():
             argv += AXES[name].argv(value)
         for source in SEED_SOURCES:
             seed = self.seeds()[source.name]
@@ -456,6 +470,12 @@ def spec_from(file_tables: Mapping | None, axis_arguments: Sequence[str], *, see
         if name in raw:
             raise SweepSpecError(f"the {name} axis is not swept here")
     axes = tuple((name, _values(name, raw[name])) for name in AXES if name in raw)
+    conditions = dict(axes).get("condition", ())
+    clash = [name for name in set_axes(conditions) if name in raw]
+    if clash:
+        raise SweepSpecError(f"the condition axis sets {', '.join(clash)} itself; sweep "
+                             f"{'it' if len(clash) == 1 else 'them'} without conditions, or label the "
+                             "draws with the replicate axis")
     settings = tables["sweep"]
     seed = _setting(settings.get("seed", 0) if seed is None else seed, "the sweep seed", 0, 2 ** 63 - 1)
     sample_value = settings.get("sample") if sample is None else sample

@@ -46,3 +46,12 @@ class DieOnceThenFly:
             else:
                 os._exit(3)
         return fly_task(task)
+
+
+def imports_before_flying(task: RunTask) -> dict:
+    """Which of a flight's imports the worker already had when this task reached it (a
+    worker forked from the preloaded fork server has them all), then the flight."""
+    import sys
+
+    had = {name: name in sys.modules for name in ("sim.run_options", "sim.closed_loop", "numpy.random")}
+    return {**fly_task(task), "had": had, "pid": os.getpid()}

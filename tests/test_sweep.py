@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 from sitl_helpers import hexsim_command, wait_until
-from sweep_helpers import DieOnceThenFly, die_on_lelkov, hop_mission
+from sweep_helpers import DieOnceThenFly, die_on_lelkov, hop_mission, imports_before_flying
 
 from sim import run_options, sweep_rows
 from sim.cli import main
@@ -91,6 +91,48 @@ def test_derived_seeds_are_stable_and_shared_by_controllers(hop):
                         literal_seeds=True).cells()[0]
     assert literal.seeds() == {"noise": 4, "turbulence": 2, "sensors": None}  # sensors: estimate mode only
     assert literal.argv()[-2:] == ["--noise=4", "--turbulence-seed=2"]
+
+
+def test_a_condition_sets_its_axes_and_labels_its_draws_by_the_replicate(hop):
+    spec = spec_from(None, [f"mission={hop}", "controller=path,lelkov",
+                            "condition=nominal,noise,wind_turbulence,mass_inertia,rotor_lag,estimate",
+                            "replicate=0..1"])
+    cells = {(c.value_map()["controller"], c.value_map()["condition"], c.value_map()["replicate"]): c
+             for c in spec.cells()}
+    assert len(cells) == 24
+    assert cells["path", "nominal", "0"].argv() == [hop, "--controller=path"]
+    assert cells["path", "mass_inertia", "1"].argv() == [hop, "--controller=path", "--plant-mass-scale=1.1",
+                                                         "--plant-inertia-scale=1.2"]
+    assert cells["path", "rotor_lag", "0"].argv()[2:] == ["--motor-tau=0.1"]
+    noise = [cells["path", "noise", r].seeds()["noise"] for r in "01"]
+    assert None not in noise and noise[0] != noise[1]  # a draw per replicate
+    windy = cells["lelkov", "wind_turbulence", "1"]
+    assert windy.argv()[2:4] == ["--wind=0,5,0", "--turbulence=moderate"]
+    assert windy.seeds()["turbulence"] == cells["path", "wind_turbulence", "1"].seeds()["turbulence"]  # shared
+    assert cells["path", "estimate", "0"].argv()[2] == "--state=estimate"
+    assert cells["path", "estimate", "0"].seeds()["sensors"] is not None
+    assert cells["path", "nominal", "1"].seeds() == {"noise": None, "turbulence": None, "sensors": None}
+    literal = spec_from(None, [f"mission={hop}", "condition=noise", "replicate=4"], literal_seeds=True).cells()[0]
+    assert literal.argv()[-1] == "--noise=4"
+    with pytest.raises(SweepSpecError, match="the condition axis sets wind itself") as caught:
+        spec_from(None, [f"mission={hop}", "condition=nominal,wind_turbulence", "wind=0,2,0"])
+    assert "\n" not in str(caught.value)
+    with pytest.raises(SweepSpecError, match="axis condition takes nominal, noise"):
+        spec_from(None, [f"mission={hop}", "condition=gale"])
+
+
+def test_cells_with_the_same_command_line_share_one_run(tmp_path, hop):
+    out = tmp_path / "rows.csv"
+    report = sweep(spec_from(None, [f"mission={hop}", "condition=nominal,noise", "replicate=0..2"]), out)
+    # nominal draws nothing: its three replicates are one command line, flown once.
+    assert (report.flown, report.rows, report.outcomes) == (4, 6, {"completed": 6})
+    rows = sweep_rows.read_rows(out)
+    nominal = [r for r in rows if r["condition"] == "nominal"]
+    assert len(nominal) == 3 and len({r["key"] for r in nominal}) == 3
+    assert len({(r["command"], r["offset_max_m"], r["wall_s"]) for r in nominal}) == 1
+    noisy = [r for r in rows if r["condition"] == "noise"]
+    assert len({r["command"] for r in noisy}) == 3 and len({r["offset_max_m"] for r in noisy}) == 3
+    assert "4 runs flown for 6 rows" in report.line()
 
 
 @pytest.mark.parametrize(("axes", "words"), [
@@ -233,6 +275,24 @@ def test_a_run_that_kills_its_worker_is_a_crashed_row(tmp_path, hop):
     assert report.outcomes == {"completed": 2, "crashed": 2}
     for row in sweep_rows.read_rows(out):
         assert row["outcome"] == ("crashed" if row["controller"] == "lelkov" else "completed")
+
+
+def test_workers_start_with_a_flights_imports_done_and_the_bench_counts_every_run(hop):
+    from sim.sweep_throughput import throughput
+
+    tasks = [RunTask(str(k), (hop, f"--noise={k}")) for k in range(4)]
+    with LocalPool(2) as pool:
+        pool.start()
+        flown = [figures for _, figures in pool.run(tasks, imports_before_flying)]
+    assert len({f["pid"] for f in flown}) <= 2 and all(f["outcome"] == "completed" for f in flown)
+    # Forked from the fork server that imported them (spawned workers would import them now).
+    assert all(all(f["had"].values()) for f in flown), [f["had"] for f in flown]
+    figures = throughput(2, (hop,), 4)["local"]
+    assert figures["runs"] == 4 and figures["sim_s"] == pytest.approx(4 * flown[0]["sim_time_s"], rel=0.05)
+    assert figures["pool_start_s"] > 0 and 0 < figures["cpu_share"] <= 1.05
+    # The ratio of the unrounded rates (each shown to 0.1).
+    assert figures["speedup"] == pytest.approx(figures["steady_realtime_factor"] / figures["single_realtime_factor"],
+                                               rel=0.05)
 
 
 def _descendants(pid: int) -> set[int]:
