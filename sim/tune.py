@@ -11,7 +11,15 @@ max, p95 or mean), plus ``time_weight`` times its flight time (s) and
 ``saturation_penalty`` times its saturation fraction; a flight that does not complete
 costs :data:`FAILED_COST` (infinite in spirit; finite so that the optimiser can rank
 failures). Over the flights, ``max`` takes the worst flight's cost, ``p95`` and ``mean``
-the mean of their costs.
+the mean of their costs. With ``relative``, each flight's cost is first divided by the
+same flight's cost with the starting gains, so that ``max`` is the flight that gained least
+(or lost most): a candidate is better than the start only if every flight of the set is,
+which ``max`` of the plain costs does not ask (it lets a flight under the worst one get
+worse).
+
+A gain may be tied to another (``--param LOC_K4=LOC_K2``): it is not a dimension of the
+search and flies the other's value (the planar airframe is symmetric in x and y, as the
+paper's k2 = k4 says; tuning the two apart fits the training missions' leg directions).
 
 :class:`Tuner` runs scipy's differential evolution (Storn and Price 1997, as
 :func:`scipy.optimize.differential_evolution` implements it) with its ``workers`` mapped
@@ -37,7 +45,7 @@ from sim.sweep_pool import RunTask
 from sim.sweep_spec import Cell
 
 __all__ = ["DEFAULT_PARAMETERS", "FAILED_COST", "OBJECTIVES", "Objective", "TuneResult", "Tuner",
-           "default_bounds", "parse_bound"]
+           "default_bounds", "parse_bound", "split_ties"]
 
 FAILED_COST = 1.0e6
 """The cost of a flight that does not complete (m-equivalent; any offset is far below it)."""
@@ -65,15 +73,18 @@ def default_bounds(name: str) -> tuple[float, float]:
     return spec.minimum, spec.minimum + (spec.maximum - spec.minimum) / 10.0
 
 
-def parse_bound(text: str, airframe_kind: str) -> tuple[str, tuple[float, float]]:
+def parse_bound(text: str, airframe_kind: str) -> tuple[str, tuple[float, float] | str]:
     """``NAME=LO..HI`` (or ``NAME`` for :func:`default_bounds`) of ``--param``, checked
-    against the parameter's range: one sentence for a bad one."""
+    against the parameter's range, or ``NAME=OTHER``, a tie to the tuned gain OTHER
+    (:func:`split_ties` checks it): one sentence for a bad one."""
     name, equals, bounds = text.partition("=")
     name = name.strip()
     check_gains({name: GAIN_SPECS[name].default} if name in GAIN_SPECS else {name: 0.0}, airframe_kind,
                 f"--param {name}")
     if not equals:
         return name, default_bounds(name)
+    if bounds.strip() in GAIN_SPECS:
+        return name, bounds.strip()
     low_text, dots, high_text = bounds.partition("..")
     try:
         low, high = float(low_text), float(high_text)
@@ -86,6 +97,24 @@ def parse_bound(text: str, airframe_kind: str) -> tuple[str, tuple[float, float]
     return name, (low, high)
 
 
+def split_ties(params: Mapping[str, tuple[float, float] | str],
+               airframe_kind: str) -> tuple[dict[str, tuple[float, float]], dict[str, str]]:
+    """``--param`` values (:func:`parse_bound`) as the tuned gains' bounds and the ties (tied
+    name: the tuned gain it flies the value of); a tie to a gain not tuned, or whose bounds
+    the tied gain does not accept, is one sentence."""
+    bounds = {name: b for name, b in params.items() if not isinstance(b, str)}
+    ties = {name: b for name, b in params.items() if isinstance(b, str)}
+    for name, other in ties.items():
+        if other not in bounds:
+            raise UserError(f"--param {name}={other} ties {name} to a gain that is not tuned; give "
+                            f"--param {other}=LO..HI too")
+        for value in bounds[other]:
+            check_gains({name: value}, airframe_kind, f"--param {name}={other}")
+    if not bounds:
+        raise UserError("--param names no gain to tune (only ties)")
+    return bounds, ties
+
+
 @dataclass(frozen=True)
 class Objective:
     """What a candidate's flights cost (module docstring): ``statistic`` one of
@@ -95,6 +124,7 @@ class Objective:
     statistic: str = "max"
     time_weight: float = 0.0
     saturation_penalty: float = 0.0
+    relative: bool = False  # each flight's cost over its cost with the starting gains
 
     def __post_init__(self) -> None:
         if self.statistic not in OBJECTIVES:
@@ -112,8 +142,13 @@ class Objective:
         saturation = float(figures.get("saturation_fraction") or 0.0)  # type: ignore[arg-type]
         return offset + self.time_weight * time_s + self.saturation_penalty * saturation
 
-    def cost(self, flights: Sequence[Mapping[str, object]]) -> float:
+    def cost(self, flights: Sequence[Mapping[str, object]], reference: Sequence[float] | None = None) -> float:
+        """The candidate's cost over ``flights``; with :attr:`relative`, ``reference`` holds
+        the same flights' costs with the starting gains (None: these are they)."""
         costs = [self.flight_cost(f) for f in flights]
+        if self.relative:
+            reference = costs if reference is None else reference
+            costs = [c if c >= FAILED_COST else c / max(r, 1e-9) for c, r in zip(costs, reference)]
         return max(costs) if self.statistic == "max" else sum(costs) / len(costs)
 
     def describe(self) -> str:
@@ -123,6 +158,8 @@ class Objective:
             text += f" + {self.time_weight:g} x flight time"
         if self.saturation_penalty:
             text += f" + {self.saturation_penalty:g} x saturation"
+        if self.relative:
+            text = f"({text}), each flight's over its own with the starting gains"
         return text
 
 
@@ -150,19 +187,23 @@ class Tuner:
                  bounds: Sequence[tuple[float, float]], objective: Objective, pool, *,
                  start: Mapping[str, float], base_gains: Mapping[str, float] | None = None,
                  out: str | None = None, comments: Sequence[str] = (), wall_timeout_s: float | None = None,
-                 say: Callable[[str], None] = lambda line: None):
+                 say: Callable[[str], None] = lambda line: None, ties: Mapping[str, str] | None = None):
         self.cells, self.base_argv = list(cells), list(base_argv)
         self.names, self.bounds = list(names), [tuple(b) for b in bounds]
         self.objective, self.pool, self.out, self.say = objective, pool, out, say
         self.comments, self.wall_timeout_s = list(comments), wall_timeout_s
         self.base_gains = dict(base_gains or {})
+        self.ties = dict(ties or {})
+        self.reference: list[float] | None = None  # the starting gains' flight costs (relative)
         self.x0 = np.array([min(max(start[n], lo), hi) for n, (lo, hi) in zip(self.names, self.bounds)])
         self.best: TuneResult | None = None
         self._generation = 0
         self._t0 = time.perf_counter()
 
     def gains_of(self, x: Sequence[float] | np.ndarray) -> dict[str, float]:
-        return {name: float(value) for name, value in zip(self.names, x)}
+        """The gains a point of the search flies: its coordinates and the gains tied to them."""
+        gains = {name: float(value) for name, value in zip(self.names, x)}
+        return {**gains, **{tied: gains[other] for tied, other in self.ties.items()}}
 
     def evaluate(self, candidates: Sequence[Sequence[float] | np.ndarray]) -> list[float]:
         """The cost of each candidate: its flights over every cell, as one batch on the pool."""
@@ -175,7 +216,9 @@ class Tuner:
         costs = []
         for i, x in enumerate(candidates):
             mine = [flights[f"{i}:{j}"] for j in range(len(self.cells))]
-            cost = self.objective.cost(mine)
+            if self.reference is None:  # the first batch is the starting gains alone
+                self.reference = [self.objective.flight_cost(f) for f in mine]
+            cost = self.objective.cost(mine, self.reference)
             costs.append(cost)
             self._offer(x, cost, mine)
         if self.best is not None:

@@ -53,15 +53,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--controller", help="the controller whose gains are tuned (default: the airframe's)")
     parser.add_argument("--gains", metavar="FILE",
                         help="start from these gains (the ones not tuned keep their values from FILE)")
-    parser.add_argument("--param", action="append", metavar="NAME[=LO..HI]",
+    parser.add_argument("--param", action="append", metavar="NAME[=LO..HI|=OTHER]",
                         help="a gain to tune, by MAVLink parameter name, with its bounds (default: a "
-                             "quarter to four times its default); repeat for each")
+                             "quarter to four times its default), or tied to the tuned gain OTHER "
+                             "(it flies OTHER's value); repeat for each")
     add_spec_arguments(parser)
     parser.add_argument("--objective", default="max", help="max, p95 or mean offset (default: %(default)s)")
     parser.add_argument("--time-weight", type=float, default=0.0, metavar="W",
                         help="add W x flight time (s) to each flight's cost (default: 0)")
     parser.add_argument("--saturation-penalty", type=float, default=0.0, metavar="P",
                         help="add P x saturation fraction to each flight's cost (default: 0)")
+    parser.add_argument("--relative", action="store_true",
+                        help="divide each flight's cost by its cost with the starting gains (with max: "
+                             "the flight that gains least decides, so none may get worse)")
     parser.add_argument("--maxiter", type=int, default=20, metavar="N", help="generations (default: %(default)s)")
     parser.add_argument("--popsize", type=int, default=8, metavar="N",
                         help="candidates per generation per gain (scipy's popsize; default: %(default)s)")
@@ -78,21 +82,23 @@ def _say(line: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from sim import sweep
-    from sim.tune import DEFAULT_PARAMETERS, Objective, Tuner, parse_bound
+    from sim.tune import DEFAULT_PARAMETERS, Objective, Tuner, parse_bound, split_ties
 
     airframe = load_airframe(args.airframe)
     controller = args.controller or default_controller(airframe)
     check_controller(airframe, controller)
-    objective = Objective(args.objective, args.time_weight, args.saturation_penalty)
+    objective = Objective(args.objective, args.time_weight, args.saturation_penalty, args.relative)
     if args.maxiter < 1 or args.popsize < 1:
         raise UserError("--maxiter and --popsize take whole numbers of 1 or more")
     if args.timeout is not None and not args.timeout > 0:
         raise UserError("--timeout must be a positive number of seconds")
     base = load_gains(args.gains, airframe.kind) if args.gains else {}
+    ties: dict[str, str] = {}
     if args.param:
-        bounds = dict(parse_bound(text, airframe.kind) for text in args.param)
+        bounds, ties = split_ties(dict(parse_bound(text, airframe.kind) for text in args.param), airframe.kind)
     elif controller in DEFAULT_PARAMETERS:
-        bounds = dict(parse_bound(name, airframe.kind) for name in DEFAULT_PARAMETERS[controller])
+        bounds, _ = split_ties(dict(parse_bound(name, airframe.kind) for name in DEFAULT_PARAMETERS[controller]),
+                               airframe.kind)
     else:
         raise UserError(f"hexsim tune has no default gains for {controller}: name them with --param NAME=LO..HI")
     tables = load_spec_file(args.spec) if args.spec else None
@@ -109,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
         _say(f"{controller} on {args.airframe}: {len(names)} gains over {len(cells)} flights per candidate, "
              f"{max(5, args.popsize * len(names))} candidates x {args.maxiter} generations on {pool.description}")
         tuner = Tuner(cells, base_argv, names, [bounds[n] for n in names], objective, pool, start=start,
-                      base_gains=base, out=args.out, say=_say, wall_timeout_s=args.timeout,
+                      base_gains=base, out=args.out, say=_say, wall_timeout_s=args.timeout, ties=ties,
                       comments=[f"hexsim tune: {controller} on {args.airframe}, {len(cells)} flights: "
                                 + "; ".join(f"{n}={','.join(v)}" for n, v in spec.axes)])
         try:

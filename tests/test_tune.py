@@ -14,7 +14,7 @@ from sim import run_options
 from sim.cli import main
 from sim.sweep_pool import LocalPool
 from sim.sweep_spec import spec_from
-from sim.tune import FAILED_COST, Objective, Tuner, default_bounds, parse_bound
+from sim.tune import FAILED_COST, Objective, Tuner, default_bounds, parse_bound, split_ties
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +39,36 @@ def test_the_objective_adds_time_and_saturation_and_fails_a_failed_flight():
         Objective("median")
     with pytest.raises(UserError, match="--time-weight"):
         Objective("max", time_weight=-1.0)
+
+
+def test_a_relative_objective_is_decided_by_the_flight_that_gains_least():
+    relative = Objective("max", relative=True)
+    start = [flight(top=1.0), flight(top=0.1)]
+    assert relative.cost(start) == 1.0  # the starting gains against themselves
+    reference = [relative.flight_cost(f) for f in start]
+    # Plain max prefers this candidate (0.5 < 1.0) though its second flight got twice worse.
+    candidate = [flight(top=0.5), flight(top=0.2)]
+    assert Objective("max").cost(candidate) == 0.5
+    assert relative.cost(candidate, reference) == pytest.approx(2.0)
+    assert relative.cost([flight(top=0.5), flight(top=0.05)], reference) == pytest.approx(0.5)
+    assert relative.cost([flight(), flight(outcome="stuck")], reference) == FAILED_COST
+    assert Objective("mean", relative=True).cost([flight(mean=0.1), flight(mean=0.3)], [0.2, 0.3]) == \
+        pytest.approx(0.75)
+    assert "each flight's over its own with the starting gains" in relative.describe()
+
+
+def test_a_tied_gain_flies_the_value_of_the_gain_it_is_tied_to():
+    params = dict(parse_bound(text, "planar-hex") for text in ("LOC_K2=1..5", "LOC_K4=LOC_K2", "LOC_K6=2..6"))
+    assert params == {"LOC_K2": (1.0, 5.0), "LOC_K4": "LOC_K2", "LOC_K6": (2.0, 6.0)}
+    bounds, ties = split_ties(params, "planar-hex")
+    assert bounds == {"LOC_K2": (1.0, 5.0), "LOC_K6": (2.0, 6.0)} and ties == {"LOC_K4": "LOC_K2"}
+    tuner = Tuner([], [], list(bounds), list(bounds.values()), Objective(), None, start={"LOC_K2": 2.4, "LOC_K6": 4.65},
+                  ties=ties)
+    assert tuner.gains_of([3.0, 4.0]) == {"LOC_K2": 3.0, "LOC_K6": 4.0, "LOC_K4": 3.0}
+    for texts, words in ((("LOC_K4=LOC_K2",), "not tuned"), (("LOC_K2=1..20", "LOC_N2=LOC_K2"), "range is 0 to 10")):
+        with pytest.raises(UserError, match=words) as caught:
+            split_ties(dict(parse_bound(t, "planar-hex") for t in texts), "planar-hex")
+        assert "\n" not in str(caught.value)
 
 
 def test_bounds_default_to_a_quarter_to_four_times_inside_the_range():
@@ -80,6 +110,14 @@ def test_the_command_writes_gains_and_refuses_bad_input_in_one_sentence(capsys, 
     assert "starting gains" in captured.err and "generation 1" in captured.err
     assert list(load_gains(out, "planar-hex")) == ["PATH_KP"]
     assert captured.out.startswith("PATH_KP = ")
+    tied = tmp_path / "tied.toml"
+    code = main(["tune", "--controller", "lelkov", "--axis", f"mission={hop}", "--param", "LOC_K2=2..3",
+                 "--param", "LOC_K4=LOC_K2", "--relative", "--popsize", "1", "--maxiter", "1", "-j", "1",
+                 "--out", str(tied)])
+    assert code == 0, capsys.readouterr().err
+    gains = load_gains(tied, "planar-hex")
+    assert set(gains) == {"LOC_K2", "LOC_K4"} and gains["LOC_K2"] == gains["LOC_K4"]
+    assert "best: " in capsys.readouterr().err
     for argv, words in (
         (["--controller", "lyapunov"], "flies the omni-hex airframe"),
         (["--param", "LEL_KPZ=1..99"], "range is 0 to 20"),
