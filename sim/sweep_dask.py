@@ -21,7 +21,7 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any
 
 from hexlink.errors import UserError
-from sim.sweep_pool import PRELOAD, RunTask, crashed_figures, default_jobs, fly_task
+from sim.sweep_pool import RunTask, crashed_figures, default_jobs, fly_task, preload
 
 if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)
     from typing_extensions import Self
@@ -38,13 +38,6 @@ def _distributed() -> Any:
     except ImportError:
         raise UserError("--dask needs the distributed package: pip install 'hexlink[cluster]'") from None
     return distributed
-
-
-def _preload() -> None:
-    import importlib
-
-    for name in PRELOAD:
-        importlib.import_module(name)
 
 
 class DaskPool:
@@ -76,12 +69,12 @@ class DaskPool:
         self.close()
 
     def start(self) -> None:
-        """Wait until every worker has imported what a flight needs (:data:`~sim.sweep_pool.
-        PRELOAD`), as the local pool's fork server has before it forks a worker (a sweep
+        """Wait until every worker has imported what a flight needs (:func:`~sim.sweep_pool.
+        preload`), as the local pool's fork server has before it forks a worker (a sweep
         need not: its first runs import it; :mod:`sim.sweep_throughput` times it apart)."""
         if self._cluster is not None:
             self._client.wait_for_workers(self.jobs)
-        self._client.run(_preload)
+        self._client.run(preload)
 
     def run(self, tasks: Sequence[RunTask], fly: Callable[[RunTask], dict] = fly_task) -> Iterator[tuple[RunTask, dict]]:
         """Fly every task on the cluster; yields ``(task, figures)`` as each finishes."""

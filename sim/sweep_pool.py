@@ -40,7 +40,8 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:  # annotations only (typing.Self is 3.11+)
     from typing_extensions import Self
 
-__all__ = ["FIGURES", "MAX_ATTEMPTS", "PRELOAD", "LocalPool", "RunTask", "crashed_figures", "default_jobs", "fly_task", "saturation_fraction"]
+__all__ = ["FIGURES", "MAX_ATTEMPTS", "PRELOAD", "LocalPool", "RunTask", "crashed_figures", "default_jobs", "fly_task",
+           "preload", "saturation_fraction"]
 
 MAX_ATTEMPTS = 2
 """How many times a task whose worker died is flown again alone, dying each time, before it
@@ -166,6 +167,14 @@ def fly_task(task: RunTask) -> dict:
             signal.signal(signal.SIGALRM, previous)
 
 
+def preload() -> None:
+    """Import :data:`PRELOAD` here (a worker that was not forked from the fork server)."""
+    import importlib
+
+    for name in PRELOAD:
+        importlib.import_module(name)
+
+
 def _worker_context() -> multiprocessing.context.BaseContext:
     """The fork server's context with :data:`PRELOAD` (spawn where there is none)."""
     if "forkserver" not in multiprocessing.get_all_start_methods():  # pragma: no cover - Windows
@@ -220,8 +229,9 @@ class LocalPool:
             return
         if self._executor is None:
             self._executor = self._new_executor()
-        # Each submit finding no idle worker starts one, so these start all of them.
-        futures = [self._executor.submit(os.getpid) for _ in range(self.jobs)]
+        # Each submit finding no idle worker starts one, so these start all of them (and
+        # spawned workers import what a flight needs, as forked ones have).
+        futures = [self._executor.submit(preload) for _ in range(self.jobs)]
         for future in futures:
             future.result()
 
