@@ -18,7 +18,8 @@ about a millisecond, is not worth the runs a dead worker would take with it). A 
 that dies breaks the pool: a new one is started and the tasks that were in flight are
 flown again one at a time, so the one that kills its worker is known; killing it
 :data:`MAX_ATTEMPTS` times more, alone, makes it ``outcome = "crashed"``. Closing the pool (also on Ctrl-C) cancels what has not
-started and terminates the workers, so no process outlives the sweep. The workers ignore
+started and terminates the workers, so no process outlives the sweep; a worker whose sweep
+was killed outright (SIGKILL) sees its parent gone and ends too. The workers ignore
 SIGINT: a Ctrl-C at the terminal reaches the whole process group, and the parent alone
 decides what happens. :mod:`sim.sweep_dask` is the same interface on a Dask cluster.
 """
@@ -185,8 +186,24 @@ def _worker_context() -> multiprocessing.context.BaseContext:
     return context
 
 
-def _ignore_sigint() -> None:
+def _exit_with_parent(sentinel: int) -> None:
+    """Wait until the sweep's process is gone, then end this worker at once."""
+    from multiprocessing.connection import wait as wait_for
+
+    wait_for([sentinel])
+    os._exit(1)
+
+
+def _worker_init() -> None:
+    """Each worker ignores SIGINT (the parent decides what a Ctrl-C does) and ends when the
+    sweep's process dies: a killed sweep (SIGKILL, out of memory) never runs its shutdown,
+    and a worker blocked on its task queue, whose write end it holds itself, would wait
+    forever. The fork server exits with its parent; its workers need this watch."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = multiprocessing.parent_process()
+    if parent is not None and parent.sentinel is not None:
+        threading.Thread(target=_exit_with_parent, args=(parent.sentinel,), name="parent-watch",
+                         daemon=True).start()
 
 
 def default_jobs() -> int:
@@ -220,7 +237,7 @@ class LocalPool:
         self.close()
 
     def _new_executor(self) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(self.jobs, mp_context=_worker_context(), initializer=_ignore_sigint)
+        return ProcessPoolExecutor(self.jobs, mp_context=_worker_context(), initializer=_worker_init)
 
     def start(self) -> None:
         """Start every worker now and wait until each answers (a sweep need not: the first

@@ -357,6 +357,31 @@ def test_ctrl_c_leaves_a_valid_csv_and_no_worker(tmp_path, hop):
     wait_until(lambda: not any(_alive(pid) for pid in workers), 30, "the workers to end")
 
 
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc for the worker processes")
+def test_a_killed_sweep_leaves_no_worker(tmp_path, hop):
+    # SIGKILL: the sweep runs no shutdown at all; its fork server and workers must see it gone.
+    out = tmp_path / "rows.csv"
+    process = subprocess.Popen(hexsim_command("sweep", "--axis", f"mission={hop}", "--axis", "noise_seed=0..999",
+                                              "-j", "2", "--out", str(out), "--no-progress"),
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    workers: set[int] = set()
+    try:
+        wait_until(lambda: out.exists() and len(out.read_text().splitlines()) >= 2, 180, "a first row")
+        # The fork server and both workers (at least three processes under the sweep).
+        workers = wait_until(lambda: (found := _descendants(process.pid)) and len(found) >= 3 and found or None,
+                             30, "the worker processes")
+        process.kill()
+        process.wait(timeout=10)
+        wait_until(lambda: not any(_alive(pid) for pid in workers), 30, "the workers to end")
+    finally:
+        for pid in workers | {process.pid}:
+            if _alive(pid):
+                with contextlib.suppress(OSError):
+                    os.kill(pid, signal.SIGKILL)
+    rows = sweep_rows.read_rows(out)
+    assert rows and all(r["outcome"] == "completed" for r in rows)
+
+
 # --- Dask -----------------------------------------------------------------------------------
 
 
