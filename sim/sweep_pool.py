@@ -29,6 +29,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import time
 from collections import Counter, deque
@@ -177,13 +178,45 @@ def preload() -> None:
 
 
 def _worker_context() -> multiprocessing.context.BaseContext:
-    """The fork server's context with :data:`PRELOAD` (spawn where there is none)."""
+    """The fork server's context with :data:`PRELOAD`, the server started as
+    :func:`_start_fork_server` starts it (spawn where there is no fork server)."""
     if "forkserver" not in multiprocessing.get_all_start_methods():  # pragma: no cover - Windows
         return multiprocessing.get_context("spawn")
     context = multiprocessing.get_context("forkserver")
     # Read when the fork server starts (once per process, at the first pool).
     context.set_forkserver_preload(list(PRELOAD))
+    _start_fork_server()
     return context
+
+
+_START_LOCK = threading.Lock()
+
+
+def _start_fork_server() -> None:
+    """Start the fork server (if it is not running) so that it imports :data:`PRELOAD` from
+    where this process imports it.
+
+    The server is ``python -c ...``, whose first import path is its working directory, and
+    up to Python 3.11 it imports its preload before it applies this process's ``sys.path``:
+    a sweep started in a source checkout had its workers fly the checkout's uncompiled
+    modules beside an installed compiled build (4-5x slower), or another version of them.
+    So it starts in an empty directory, with this process's import path as its
+    ``PYTHONPATH``; each worker still gets this process's working directory and path."""
+    import tempfile
+    from multiprocessing import forkserver
+
+    with _START_LOCK, tempfile.TemporaryDirectory(prefix="hexlink-forkserver-") as empty:
+        saved_cwd, saved_path = os.getcwd(), os.environ.get("PYTHONPATH")
+        os.environ["PYTHONPATH"] = os.pathsep.join(entry for entry in sys.path if entry and os.path.exists(entry))
+        os.chdir(empty)
+        try:
+            forkserver.ensure_running()
+        finally:
+            os.chdir(saved_cwd)
+            if saved_path is None:
+                del os.environ["PYTHONPATH"]
+            else:
+                os.environ["PYTHONPATH"] = saved_path
 
 
 def _exit_with_parent(sentinel: int) -> None:

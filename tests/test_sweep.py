@@ -9,6 +9,7 @@ import os
 import shlex
 import signal
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -293,6 +294,35 @@ def test_workers_start_with_a_flights_imports_done_and_the_bench_counts_every_ru
     # The ratio of the unrounded rates (each shown to 0.1).
     assert figures["speedup"] == pytest.approx(figures["steady_realtime_factor"] / figures["single_realtime_factor"],
                                                rel=0.05)
+
+
+_WHERE_WORKERS_IMPORT = """
+import sim.sweep_pool as sweep_pool
+
+if __name__ == "__main__":
+    with sweep_pool.LocalPool(2) as pool:
+        executor = pool._new_executor()
+        worker = executor.submit(eval, "__import__('sim.sweep_pool').sweep_pool.__file__").result()
+    print(sweep_pool.__file__)
+    print(worker)
+"""
+
+
+def test_workers_import_what_the_sweep_imports_whatever_its_directory_holds(tmp_path):
+    # A sweep started in a directory holding another copy of the package (a source
+    # checkout beside an installed build): the fork server must not import that copy.
+    shadow = tmp_path / "cwd"
+    (shadow / "sim").mkdir(parents=True)
+    (shadow / "sim" / "__init__.py").write_text("")
+    (shadow / "sim" / "sweep_pool.py").write_text("")
+    script = tmp_path / "where.py"
+    script.write_text(_WHERE_WORKERS_IMPORT)
+    done = subprocess.run([sys.executable, str(script)], check=False, cwd=shadow, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    parent, worker = done.stdout.split()
+    assert Path(parent).parent.parent != shadow
+    assert worker == parent
 
 
 def _descendants(pid: int) -> set[int]:
