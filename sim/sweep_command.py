@@ -14,6 +14,7 @@ from pathlib import Path
 
 from hexlink.errors import UserError
 from sim.sweep_spec import axes_help, load_spec_file, spec_from
+from sim.sweep_summary import SUMMARY_FIGURES
 
 __all__ = ["add_arguments", "add_pool_arguments", "make_pool", "run"]
 
@@ -98,6 +99,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--group-by", metavar="AXES",
                         help="comma-separated axes the summary groups by (default: every axis but the "
                              "seed labels)")
+    parser.add_argument("--pivot", metavar="ROWS:COLUMNS",
+                        help="also lay the summary out as tables with one axis down and one across, one "
+                             "table per value of the other axes (such as mission:controller), in "
+                             "OUT_pivot.md and heat maps in OUT_pivot.png")
+    parser.add_argument("--pivot-figure", default="offset_max_m", choices=SUMMARY_FIGURES,
+                        help="the figure a pivot cell shows (default: offset_max_m, the largest max "
+                             "offset of its runs)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -119,7 +127,7 @@ def _say(line: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from sim import sweep, sweep_rows, sweep_summary
+    from sim import sweep, sweep_pivot, sweep_rows, sweep_summary
 
     tables = load_spec_file(args.spec) if args.spec else None
     spec = spec_from(tables, args.axis or [], seed=args.seed, sample=args.sample, literal_seeds=args.literal_seeds)
@@ -132,6 +140,9 @@ def run(args: argparse.Namespace) -> int:
         if unknown:
             raise UserError(f"--group-by {unknown[0]} is not an axis of this sweep; its axes are "
                             f"{', '.join(spec.names)}")
+    header = sweep_rows.columns(spec)
+    group_by = sweep_summary.group_axes(header, by)
+    pivot_axes = sweep_pivot.parse_pivot(args.pivot, group_by) if args.pivot else None
     cells = spec.grid_size if spec.sample is None else min(spec.sample, spec.grid_size)
     with make_pool(args) as pool:
         _say(f"{cells} cells (a grid of {spec.grid_size}) on {pool.description}, rows to {args.out}")
@@ -144,10 +155,16 @@ def run(args: argparse.Namespace) -> int:
             return 130
     _say(report.line())
     rows = sweep_rows.read_rows(args.out)
-    header = sweep_rows.columns(spec)
-    groups = sweep_summary.summarize(rows, sweep_summary.group_axes(header, by))
+    groups = sweep_summary.summarize(rows, group_by)
     print(sweep_summary.markdown(groups))
-    written = sweep_summary.write_summary(args.out, groups, title=f"{Path(args.out).name}: {len(rows)} runs")
+    title = f"{Path(args.out).name}: {len(rows)} runs"
+    written = sweep_summary.write_summary(args.out, groups, title=title)
+    if len(groups) > sweep_summary.MAX_BOX_GROUPS:
+        _say(f"{len(groups)} groups are too many for box plots (at most {sweep_summary.MAX_BOX_GROUPS}): "
+             "--group-by fewer axes, or --pivot for heat maps")
+    if pivot_axes is not None:
+        written += sweep_pivot.write_pivot(args.out, sweep_pivot.pivot(groups, *pivot_axes, args.pivot_figure),
+                                           title=title)
     parquet = sweep_rows.write_parquet(args.out)
     _say("summary in " + ", ".join(str(p) for p in [*written, *([parquet] if parquet else [])]))
     return 0

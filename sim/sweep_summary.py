@@ -22,6 +22,7 @@ from pathlib import Path
 from sim.sweep_spec import AXES
 
 __all__ = [
+    "MAX_BOX_GROUPS",
     "SUMMARY_FIGURES",
     "GroupSummary",
     "group_axes",
@@ -30,6 +31,9 @@ __all__ = [
     "summarize",
     "write_summary",
 ]
+
+MAX_BOX_GROUPS = 80
+"""More groups than this get no box plots (a box per group would be unreadable)."""
 
 SUMMARY_FIGURES = ("offset_mean_m", "offset_std_m", "offset_p50_m", "offset_p95_m", "offset_max_m",
                    "flight_time_s", "saturation_fraction")
@@ -163,11 +167,14 @@ def plot_boxes(groups: Sequence[GroupSummary], path: str | os.PathLike[str], tit
 
 
 def write_summary(csv_out: str | os.PathLike[str], groups: Sequence[GroupSummary], title: str = "") -> list[Path]:
-    """``OUT_summary.csv``, ``OUT_summary.md`` and ``OUT_box.png`` beside the rows ``OUT.csv``."""
+    """``OUT_summary.csv``, ``OUT_summary.md`` and ``OUT_box.png`` beside the rows ``OUT.csv``
+    (no box plots for more than :data:`MAX_BOX_GROUPS` groups)."""
     base = Path(csv_out)
     stem = base.with_suffix("")
     paths = [Path(f"{stem}_summary.csv"), Path(f"{stem}_summary.md"), Path(f"{stem}_box.png")]
     _write_csv(paths[0], groups)
     paths[1].write_text(markdown(groups) + "\n", encoding="utf-8")
+    if len(groups) > MAX_BOX_GROUPS:
+        return paths[:2]
     plot_boxes(groups, paths[2], title)
     return paths

@@ -4,6 +4,7 @@ fail, Ctrl-C, and the Dask pool (skipped without distributed)."""
 from __future__ import annotations
 
 import contextlib
+import csv
 import json
 import os
 import shlex
@@ -449,3 +450,56 @@ def test_dask_without_distributed_is_one_sentence(monkeypatch):
 
     with pytest.raises(Exception, match=r"pip install 'hexlink\[cluster\]'"):
         DaskPool("local", 1)
+
+
+# --- pivot tables -----------------------------------------------------------------------------
+
+
+def test_a_pivot_lays_the_summary_out_one_table_per_other_axis(tmp_path, hop, capsys):
+    out = tmp_path / "rows.csv"
+    code = main(["sweep", "--axis", f"mission={hop}", "--axis", "controller=path,lelkov", "--axis",
+                 "wind=0,0,0/0,3,0", "--axis", "mass_scale=1,1.1", "--pivot", "wind:controller", "--out", str(out),
+                 "-j", "1", "--no-progress"])
+    capsys.readouterr()
+    assert code == 0
+    summary = list(csv.DictReader((tmp_path / "rows_summary.csv").read_text(encoding="utf-8").splitlines()))
+    text = (tmp_path / "rows_pivot.md").read_text()
+    blocks = text.strip().split("\n\n")
+    # Two tables (mass_scale 1 and 1.1), each a title, then the rows wind x columns controller.
+    titles = [b for b in blocks if b.startswith("mission=")]
+    assert [t.split(", ")[1].split(":")[0] for t in titles] == ["mass_scale=1", "mass_scale=1.1"]
+    tables = [b for b in blocks if b.startswith("|")]
+    assert len(tables) == 2
+    for title, table in zip(titles, tables):
+        mass = title.split("mass_scale=")[1].split(":")[0]
+        lines = table.splitlines()
+        assert lines[0] == "| wind | path | lelkov |"
+        for line in lines[2:]:
+            wind, *cells = [c.strip() for c in line.strip("|").split("|")]
+            for controller, cell in zip(("path", "lelkov"), cells):
+                group = next(g for g in summary if g["wind"] == wind and g["controller"] == controller
+                             and g["mass_scale"] == mass)
+                assert float(cell) == pytest.approx(float(group["offset_max_m"]), abs=6e-4)
+    assert (tmp_path / "rows_pivot.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_pivot_cell_says_how_many_runs_completed():
+    from sim import sweep_pivot, sweep_summary
+
+    rows = [{"controller": c, "mission": "a.plan", "outcome": o, "offset_max_m": m}
+            for c, o, m in (("path", "completed", "0.5"), ("path", "stuck", "12.0"), ("lelkov", "completed", "0.25"))]
+    groups = sweep_summary.summarize(rows, ["mission", "controller"])
+    (table,) = sweep_pivot.pivot(groups, "mission", "controller")
+    assert table.counts == (((1, 2), (1, 1)),)
+    assert sweep_pivot.markdown([table]).splitlines()[-1] == "| a | 12.00 (1/2 completed) | 0.250 |"
+
+
+@pytest.mark.parametrize(("pivot", "words"), [("mission", "ROWS:COLUMNS"), ("controller:controller", "ROWS:COLUMNS"),
+                                              ("mission:wind", "wind is not an axis")])
+def test_a_bad_pivot_is_one_sentence_before_any_flight(capsys, tmp_path, hop, pivot, words):
+    out = tmp_path / "rows.csv"
+    code = main(["sweep", "--axis", f"mission={hop}", "--axis", "controller=path,lelkov", "--pivot", pivot,
+                 "--out", str(out), "-j", "1", "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err[-1].startswith("hexsim: error: --pivot") and words in err[-1]
+    assert not out.exists()
