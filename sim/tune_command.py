@@ -8,6 +8,7 @@ without the controller, gains and airframe axes, which ``--controller``, ``--gai
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 import textwrap
 
@@ -116,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
              f"{max(5, args.popsize * len(names))} candidates x {args.maxiter} generations on {pool.description}")
         tuner = Tuner(cells, base_argv, names, [bounds[n] for n in names], objective, pool, start=start,
                       base_gains=base, out=args.out, say=_say, wall_timeout_s=args.timeout, ties=ties,
-                      comments=[f"hexsim tune: {controller} on {args.airframe}, {len(cells)} flights: "
+                      comments=[shlex.join(["hexsim", *args.argv]),
+                                f"hexsim tune: {controller} on {args.airframe}, {len(cells)} flights: "
                                 + "; ".join(f"{n}={','.join(v)}" for n, v in spec.axes)])
         try:
             result = tuner.run(args.maxiter, args.popsize, args.seed)

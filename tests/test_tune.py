@@ -110,6 +110,9 @@ def test_the_command_writes_gains_and_refuses_bad_input_in_one_sentence(capsys, 
     assert "starting gains" in captured.err and "generation 1" in captured.err
     assert list(load_gains(out, "planar-hex")) == ["PATH_KP"]
     assert captured.out.startswith("PATH_KP = ")
+    # The file says the command that made it.
+    assert out.read_text().splitlines()[0] == (f"# hexsim tune --controller path --axis mission={hop} --param "
+                                               f"PATH_KP=0.4..1.6 --popsize 1 --maxiter 1 -j 1 --out {out}")
     tied = tmp_path / "tied.toml"
     code = main(["tune", "--controller", "lelkov", "--axis", f"mission={hop}", "--param", "LOC_K2=2..3",
                  "--param", "LOC_K4=LOC_K2", "--relative", "--popsize", "1", "--maxiter", "1", "-j", "1",
