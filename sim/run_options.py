@@ -13,6 +13,7 @@ again, bit for bit.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -75,13 +76,20 @@ class _Parser(argparse.ArgumentParser):
         raise _ArgvError(f"hexsim run {message}")
 
 
-def parse_argv(argv: Sequence[str]) -> argparse.Namespace:
-    """The options of ``hexsim run ARGV`` (``--json`` and ``--plot`` refused: a sweep's runs
-    print nothing and draw nothing); :class:`UserError` for a command line it refuses."""
+@functools.lru_cache(maxsize=1)
+def _run_parser() -> _Parser:
+    # Built once per process: building it costs more than parsing (about 8 ms), and a
+    # sweep checks thousands of cells; parse_args leaves the parser as it was.
     parser = _Parser(prog="hexsim run", add_help=False)
     add_arguments(parser)
     parser.add_argument("--max-time", type=float, metavar="S")
-    args = parser.parse_args(list(argv))
+    return parser
+
+
+def parse_argv(argv: Sequence[str]) -> argparse.Namespace:
+    """The options of ``hexsim run ARGV`` (``--json`` and ``--plot`` refused: a sweep's runs
+    print nothing and draw nothing); :class:`UserError` for a command line it refuses."""
+    args = _run_parser().parse_args(list(argv))
     args.json, args.plot = True, None
     return args
 

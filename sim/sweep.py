@@ -70,16 +70,22 @@ def check_cells(cells: Sequence[Cell], skip_invalid: bool = False,
     refuses, with the sentence; without ``skip_invalid`` the first refused cell is a
     :class:`SweepSpecError`."""
     valid, invalid = [], []
+    refusals: dict[tuple[str, ...], str | None] = {}  # by command line: cells share few of them
     for cell in cells:
-        try:
-            run_options.prepare(run_options.parse_argv([*cell.argv(), *extra_argv]))
-        except HexlinkError as exc:
-            if not skip_invalid:
-                raise SweepSpecError(f"cell {cell.key} cannot be flown: {exc} (--skip-invalid flies the "
-                                     "others)") from None
-            invalid.append((cell, str(exc)))
-            continue
-        valid.append(cell)
+        argv = (*cell.argv(), *extra_argv)
+        if argv not in refusals:
+            try:
+                run_options.prepare(run_options.parse_argv(argv))
+                refusals[argv] = None
+            except HexlinkError as exc:
+                refusals[argv] = str(exc)
+        refusal = refusals[argv]
+        if refusal is None:
+            valid.append(cell)
+        elif not skip_invalid:
+            raise SweepSpecError(f"cell {cell.key} cannot be flown: {refusal} (--skip-invalid flies the others)")
+        else:
+            invalid.append((cell, refusal))
     return valid, invalid
 
 

@@ -470,3 +470,28 @@ def test_loads_a_plan_as_qgroundcontrol_writes_it() -> None:
     assert waypoint.position_ned_m == pytest.approx((100.1, 0.0, -50.0), abs=0.2)
     assert waypoint.speed_mps == 4.0 and waypoint.yaw_rad is None
     assert home.position_ned_m == (0.0, 0.0, 0.0) and home.landing
+
+
+def test_the_random_missions_are_the_committed_files_and_keep_their_shape(monkeypatch) -> None:
+    monkeypatch.syspath_prepend(str(MISSIONS_DIR))  # it imports make_missions, as when run
+    spec = importlib.util.spec_from_file_location("make_random_missions", MISSIONS_DIR / "make_random_missions.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    files = module.random_files()
+    assert len(files) == module.TRAIN_COUNT + module.TEST_COUNT
+    for name, text in files.items():
+        path = MISSIONS_DIR / "random" / name
+        assert path.read_text(encoding="utf-8") == text, f"{path} is stale: run missions/make_random_missions.py"
+        waypoints = mission_to_waypoints(load_mission(path), attitude_items=False)
+        assert waypoints[0].position_ned_m == pytest.approx((0.0, 0.0, 0.0), abs=1e-3)
+        airborne = [w.position_ned_m for w in waypoints[1:]]
+        assert all(-40.0 - 1e-3 <= d <= 1e-3 for _, _, d in airborne)
+        legs = [math.dist(a[:2], b[:2]) for a, b in pairwise(airborne)]
+        assert all(15.0 - 1e-2 <= length <= 90.0 + 1e-2 or length < 1e-2 for length in legs)
+    # No draw is shared between the training and the held-out missions.
+    def drawn(seed):
+        home, points = module.random_mission(seed)
+        return home, tuple(points)
+
+    assert {drawn(k) for k in range(module.TRAIN_COUNT)}.isdisjoint(
+        drawn(module.TEST_SEED_OFFSET + k) for k in range(module.TEST_COUNT))
