@@ -214,7 +214,8 @@ def _how(imp: Import) -> str:
 CONTROL_ALLOWED = ("hexlink.state", "hexlink.geometry", "hexlink.airframe", "hexlink.flight_plan",
                    "hexlink.pickling", "hexlink.control")
 # Modules that read or report logs and must run without the MAVLink link or the companion.
-LOG_MODULES = ("hexlink.tlog", "hexlink.log_preamble", "hexlink.replay", "hexlink.report")
+LOG_MODULES = ("hexlink.tlog", "hexlink.log_preamble", "hexlink.replay", "hexlink.report", "hexlink.log_offsets",
+               "hexlink.log_failures", "hexlink.report_plots")
 LOG_FORBIDDEN = ("hexlink.link", "hexlink.companion")
 # The only modules that may touch sockets or an event loop.
 IO_MODULES = ("hexlink.link", "sim.plant")

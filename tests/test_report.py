@@ -12,12 +12,17 @@ import pytest
 from pymavlink.dialects.v20 import ardupilotmega as apm
 from sitl_helpers import hexlink_command
 
-from hexlink import report as report_module
 from hexlink.cli import main
 from hexlink.geometry import ned_to_geodetic
+from hexlink.log_offsets import (
+    DEFAULT_RATE_HZ,
+    first_motion_index,
+    reach_indices,
+    trajectory_offsets,
+)
 from hexlink.mission.items import Mission, MissionItem
 from hexlink.navigation import mission_to_waypoints
-from hexlink.report import first_motion_index, make_report, reach_indices, trajectory_offsets
+from hexlink.report import make_report
 from hexlink.tlog import TlogWriter
 
 SHARED_TLOGS = Path(__file__).resolve().parents[2] / "shared" / "tlogs"
@@ -357,4 +362,4 @@ def test_bad_options_are_user_errors(synthetic_log, tmp_path, capsys):
     assert main(["report", str(path), "--rate", "0"]) == 2
     err = capsys.readouterr().err
     assert err.count("hexlink: error: ") == 3 and "Traceback" not in err
-    assert report_module.DEFAULT_RATE_HZ == RATE_HZ
+    assert DEFAULT_RATE_HZ == RATE_HZ
