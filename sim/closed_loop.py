@@ -122,16 +122,17 @@ def _fly(
     landing = False
     wall0 = time.perf_counter()
     lost_navigation: str | None = None  # the filter's failure verdict that started a landing
+    land_cause = "a rotor failure"  # what started the failsafe landing (its row's reason)
     previous_down_m = 0.0
     touchdown = CONTACT_START
     while True:
         truth = plant.vehicle_state()
         watch.on_failures(plant.failures)
-        if watch.on_state(truth) and landing:
-            judge.end_landing()
+        watch.on_state(truth)
         down_m = truth.position_ned_m[2]
-        if lost_navigation is not None and landing and touches_down(previous_down_m, down_m):
-            judge.end_landing(f"a navigation failure ({lost_navigation})")
+        if landing and touches_down(previous_down_m, down_m):
+            # Every failsafe landing ends at touchdown, whatever started it.
+            judge.end_landing(land_cause)
         previous_down_m = down_m
         if judge.on_state(truth):
             break
@@ -157,11 +158,14 @@ def _fly(
             if lost_navigation is not None:
                 kind = "omni-hex" if judge.omni else "planar-hex"
                 land_plan_pending = land_plan(state.position_ned_m, _NAV_SETTINGS[kind])
+                land_cause = f"a navigation failure ({lost_navigation})"
         if getattr(info, "fault_new", False) and response.action == ACTION_LAND and not landing:
             # A rotor failure answered by landing, or a navigation filter that failed (the
             # vehicle's failsafe, hexlink.vehicle.navigation_health): land where it is.
             kind = "omni-hex" if judge.omni else "planar-hex"
             land_plan_pending = land_plan(state.position_ned_m, _NAV_SETTINGS[kind])
+            land_cause = ("a rotor failure" if plant.failures else
+                          f"a false alarm (rotor {response.fault.rotor} reported failed, none had)")
         ended = judge.on_step(truth, thrusts, info)
         plant.advance(thrusts, ratio)
         if ended:

@@ -9,6 +9,7 @@ in-process runs with a failure, tests/test_sitl.py's.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
@@ -20,9 +21,11 @@ from hexlink.flight_plan import Waypoint
 from hexlink.vehicle.modes import Mode, custom_mode_of
 from sim.closed_loop import RunConfig, RunStatus, fly_omni, fly_planar
 from sim.rotors import MotorFailure
+from sim.run_options import load_waypoints
 from sim.turbulence import dryden
 from sim.wind import Wind
 
+MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 PNPNPN = load_airframe("planar-hex")
 PPNNPN = load_airframe("planar-hex-ppnnpn")
 OMNI = load_airframe("omni-hex")
@@ -102,6 +105,30 @@ def test_no_false_alarm_in_wind_and_moderate_turbulence():
     assert all(getattr(i, "fault_response", None) is None for i in [planar])  # nothing latched either
     omni = fly_omni(LEG, "lyapunov-di", OMNI, RunConfig(wind=wind))
     assert omni.status is RunStatus.COMPLETED, omni.reason
+
+
+def test_no_false_alarm_descending_through_5_mps_and_moderate_turbulence():
+    # Found by the comparison sweep (issue 14): the omni's 30 m vertical descent of
+    # climb_descent through a 5 m/s wind and moderate gusts took the gusts' drag, up to
+    # 13 m/s of airspeed, for a lost rotor 3 with the floor at 10 m/s of unknown wind.
+    waypoints = load_waypoints(str(MISSIONS / "climb_descent.plan"), "omni-hex", attitude_items=True, minimum=1)
+    wind = Wind((0.0, 5.0, 0.0), turbulence=dryden("moderate", seed=570396973))
+    for controller in ("geometric", "lyapunov"):
+        run = fly_omni(list(waypoints), controller, OMNI, RunConfig(wind=wind))
+        assert run.status is RunStatus.COMPLETED, (controller, run.reason)
+
+
+def test_a_false_alarm_lands_and_the_run_ends_at_touchdown():
+    # The detector still takes severe turbulence on an 8 m/s wind for a lost rotor 5 (issue
+    # 12's open false alarms); the landing it starts must end at touchdown like any
+    # failsafe landing, not run out of time. When the detector learns to tell them apart,
+    # this case stops being a false alarm and needs another.
+    wind = Wind((0.0, 8.0, 0.0), turbulence=dryden("severe", seed=2))
+    waypoints = load_waypoints(str(MISSIONS / "seed000_test2.plan"), "omni-hex", attitude_items=True, minimum=1)
+    run = fly_omni(list(waypoints), "geometric", OMNI, RunConfig(wind=wind))
+    assert run.status is RunStatus.LANDED, run.reason
+    assert run.reason.startswith("landed after a false alarm (rotor ") and run.motor_failures == ()
+    assert run.end_plant_state is not None and run.end_plant_state[2] == 0.0  # on the ground (omni x: n, e, d, ...)
 
 
 def test_the_vehicle_says_what_happened_and_switches_to_land():

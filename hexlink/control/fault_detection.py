@@ -135,15 +135,18 @@ class DetectorSettings:
         compared (a gap: the commands in between are unknown)
     unknown_wind_mps : omni: the wind the companion cannot see but must not take for a lost
         rotor. Its body drag (the model's coefficients, 1/2 rho C A V^2, half on each rotor of
-        the pair along it) joins the floor: 0.48 N per rotor at 10 m/s (a moderate turbulence's
-        gusts on a 4 m/s wind), where a stopped lifting rotor shows 2.45 N. The planar airframe's rotors all lift, its drag is along body z
-        and small (0.5 rho C A_z V^2 = 0.42 N at 10 m/s over six rotors), so its floor stays.
+        the pair along it) joins the floor: 1.08 N per rotor at 15 m/s (moderate turbulence's
+        gusts, sigma about 3 m/s at 10 m, on a 5 m/s wind; at 10 m/s such gusts were taken
+        for a lost rotor 3 in a vertical descent), where a stopped lifting rotor shows 2.45 N
+        (the five-rotor matrix detects 4-16 ms later than at 10 m/s). The planar airframe's
+        rotors all lift, its drag is along body z and small (0.5 rho C A_z V^2 = 0.42 N at
+        10 m/s over six rotors), so its floor stays.
     """
 
     drift_fraction: float = 0.2
     evidence_threshold_s: float = 0.01
     loss_floor_fraction: float = 0.01
-    unknown_wind_mps: float = 10.0
+    unknown_wind_mps: float = 15.0
     motor_time_constant_factor: float = 2.0
     max_fraction: float = 1.5
     min_fraction: float = -1.0
