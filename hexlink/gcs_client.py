@@ -24,8 +24,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink.errors import UserError
 from hexlink.link import DEFAULT_HOST, UdpEndpoint
+from hexlink.mission.item_messages import item_from_message, item_to_message
 from hexlink.mission.items import MissionItem
-from hexlink.mission.transfer import item_from_message, item_to_message
 from hexlink.signing import SigningMAVLink, new_mavlink
 
 __all__ = [

@@ -65,8 +65,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink import __version__, telemetry
 from hexlink.flight_plan import Waypoint
+from hexlink.mission.item_messages import item_from_message, item_to_message
 from hexlink.mission.items import Mission
-from hexlink.mission.transfer import item_from_message, item_to_message
 from hexlink.params import PARAM_SPECS, Params, float32
 from hexlink.tlog import TlogError
 

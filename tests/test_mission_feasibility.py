@@ -28,6 +28,7 @@ from hexlink.mission.feasibility import (
     check_mission,
 )
 from hexlink.mission.files import load_mission
+from hexlink.mission.item_messages import item_from_message
 from hexlink.mission.items import (
     MAV_CMD_DO_CHANGE_SPEED,
     MAV_CMD_NAV_LAND,
@@ -40,7 +41,7 @@ from hexlink.mission.items import (
     MissionError,
     MissionItem,
 )
-from hexlink.mission.transfer import MissionTransfer, UploadFailed, item_from_message
+from hexlink.mission.transfer import MissionTransfer, UploadFailed
 from hexlink.mission.validate import (
     MAV_MISSION_ERROR,
     MAV_MISSION_INVALID,

@@ -93,7 +93,7 @@ def test_a_jump_to_itself_or_beyond_the_mission_is_refused():
     rig.observe()
     for target in (1, 5):
         replies = rig.send(mavlink2.MAVLink_mission_count_message(1, 1, 2, 0))
-        from hexlink.mission.transfer import item_to_message
+        from hexlink.mission.item_messages import item_to_message
         rig.send(item_to_message(wp(0, 0, -5), 0, target=(1, 1)))
         replies = rig.send(item_to_message(do(177, target, 1), 1, target=(1, 1)))
         (ack,) = of_type(replies, "MISSION_ACK")
@@ -219,7 +219,7 @@ def test_do_set_home_in_flight_moves_where_a_return_goes():
 def test_unsupported_commands_are_refused_with_a_sentence_naming_them():
     rig = Rig()
     rig.observe()
-    from hexlink.mission.transfer import item_to_message
+    from hexlink.mission.item_messages import item_to_message
     rig.send(mavlink2.MAVLink_mission_count_message(1, 1, 1, 0))
     replies = rig.send(item_to_message(do(84), 0, target=(1, 1)))
     (ack,) = of_type(replies, "MISSION_ACK")

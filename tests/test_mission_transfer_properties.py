@@ -17,6 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink2
 
+from hexlink.mission.item_messages import item_from_message
 from hexlink.mission.transfer import (
     AreaCommitted,
     CurrentRequested,
@@ -24,7 +25,6 @@ from hexlink.mission.transfer import (
     MissionCommitted,
     MissionTransfer,
     UploadFailed,
-    item_from_message,
 )
 
 PEERS = [(255, 190), (245, 190), (255, 230)]

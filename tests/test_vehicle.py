@@ -16,8 +16,8 @@ from udp_vehicle_server import LANDED, Wire, state_at, types
 from hexlink import telemetry
 from hexlink.flight_plan import FlightProgress, PlanKind, VehicleProtocol
 from hexlink.geometry import ned_to_geodetic
+from hexlink.mission.item_messages import item_to_message
 from hexlink.mission.items import Mission, MissionError, MissionItem
-from hexlink.mission.transfer import item_to_message
 from hexlink.params import Params
 from hexlink.vehicle import DEFAULT_HOME, Mode, Vehicle, custom_mode_of, mode_of_custom
 

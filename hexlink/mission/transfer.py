@@ -33,7 +33,6 @@ it answers, so several ground stations can talk to the vehicle at once.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
@@ -41,7 +40,23 @@ from typing import Any, NamedTuple
 from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink.mission.fence_items import validate_area_items
-from hexlink.mission.items import GLOBAL_FRAMES, LOCAL_FRAMES, MissionError, MissionItem
+from hexlink.mission.item_messages import (
+    MISSION_TYPE_ALL,
+    MISSION_TYPE_FENCE,
+    MISSION_TYPE_MISSION,
+    MISSION_TYPE_RALLY,
+    item_from_message,
+    item_to_message,
+)
+from hexlink.mission.items import MissionError, MissionItem
+from hexlink.mission.transfer_events import (
+    AreaCommitted,
+    CurrentRequested,
+    Event,
+    MissionCleared,
+    MissionCommitted,
+    UploadFailed,
+)
 from hexlink.mission.validate import ItemProblem, validate_item
 
 __all__ = [
@@ -57,14 +72,8 @@ __all__ = [
     "MissionCommitted",
     "MissionTransfer",
     "UploadFailed",
-    "item_from_message",
-    "item_to_message",
 ]
 
-MISSION_TYPE_MISSION = 0
-MISSION_TYPE_FENCE = 1
-MISSION_TYPE_RALLY = 2
-MISSION_TYPE_ALL = 255  # only meaningful in MISSION_CLEAR_ALL
 
 # The lists stored besides the mission (MAVProxy asks for both on connect).
 _AREA_TYPES = frozenset({MISSION_TYPE_FENCE, MISSION_TYPE_RALLY})
@@ -72,61 +81,8 @@ _TYPE_NAMES = {MISSION_TYPE_MISSION: "mission", MISSION_TYPE_FENCE: "geofence",
                MISSION_TYPE_RALLY: "rally point"}
 
 
-@dataclass(frozen=True)
-class MissionCommitted:
-    """A new mission of ``count`` items replaced the committed one (an upload's final ACK,
-    or :meth:`MissionTransfer.replace_mission`); its current item is 0."""
-
-    count: int
-
-
-@dataclass(frozen=True)
-class AreaCommitted:
-    """The geofence (``mission_type`` 1) or the rally points (2) now hold ``count`` items:
-    an upload's final ACK, a clear (count 0) or :meth:`MissionTransfer.replace_area`."""
-
-    mission_type: int
-    count: int
-
-
-@dataclass(frozen=True)
-class MissionCleared:
-    """The committed mission is now empty (MISSION_CLEAR_ALL, a MISSION_COUNT of 0, or an
-    empty :meth:`MissionTransfer.replace_mission`)."""
-
-
-@dataclass(frozen=True)
-class CurrentRequested:
-    """A ground station made item ``seq`` current (MISSION_SET_CURRENT within the mission)."""
-
-    seq: int
-
-
-@dataclass(frozen=True)
-class UploadFailed:
-    """An upload ended without a new mission: ``result`` is the MAV_MISSION_RESULT its
-    uploader was told (or would have been), ``reason`` one sentence saying why."""
-
-    result: int
-    reason: str
-
-
-Event = MissionCommitted | MissionCleared | CurrentRequested | UploadFailed | AreaCommitted
-"""What :attr:`MissionTransfer.events` holds."""
-
 Feasibility = Callable[[Sequence[MissionItem]], ItemProblem | None]
 """Whether a whole mission can be flown: None, or why not (:class:`ItemProblem`)."""
-
-_INT32_MIN = -(2**31)
-_INT32_MAX = 2**31 - 1
-
-_GLOBAL_SCALE = 1e7  # MISSION_ITEM_INT x/y: degrees * 1e7
-_LOCAL_SCALE = 1e4  # MISSION_ITEM_INT x/y: metres * 1e4
-
-# Download frames. MAVSDK's download only takes waypoints in frame 6, so relative items go
-# back in 6; MISSION_ITEM (float) carries the float form of the same frame.
-_INT_FRAME = {0: 5, 5: 5, 3: 6, 6: 6, 10: 11, 11: 11}
-_FLOAT_FRAME = {0: 0, 5: 0, 3: 3, 6: 3, 10: 10, 11: 10}
 
 class _Peer(NamedTuple):
     """A ground station, as the system/component ids of the messages it sends."""
@@ -152,77 +108,6 @@ class _Upload:
     @property
     def expected_seq(self) -> int:
         return len(self.items)
-
-
-def _int_scale(frame: int) -> float:
-    """The MISSION_ITEM_INT x/y scale of a frame (1 for frames whose x/y are plain params)."""
-    if frame in GLOBAL_FRAMES:
-        return _GLOBAL_SCALE
-    if frame in LOCAL_FRAMES:
-        return _LOCAL_SCALE
-    return 1.0
-
-
-def _to_int32(value: float) -> int:
-    """Round into an int32 field; non-finite values (unused x/y of RTL, say) become 0."""
-    if not math.isfinite(value):
-        return 0
-    return max(_INT32_MIN, min(_INT32_MAX, round(value)))
-
-
-def item_from_message(msg: mavlink2.MAVLink_message) -> MissionItem:
-    """A MISSION_ITEM_INT or MISSION_ITEM as a :class:`MissionItem` (float degrees/metres).
-
-    Integer x/y are divided by their frame's scale, which is exact in the sense that
-    :func:`item_to_message` gives back the same integers. NaN params stay NaN.
-    """
-    if msg.get_type() == "MISSION_ITEM_INT":
-        scale = _int_scale(msg.frame)
-        x, y = msg.x / scale, msg.y / scale
-    else:
-        x, y = float(msg.x), float(msg.y)
-    return MissionItem(
-        command=msg.command,
-        frame=msg.frame,
-        x=x,
-        y=y,
-        z=float(msg.z),
-        param1=float(msg.param1),
-        param2=float(msg.param2),
-        param3=float(msg.param3),
-        param4=float(msg.param4),
-        autocontinue=bool(msg.autocontinue),
-    )
-
-
-def item_to_message(
-    item: MissionItem,
-    seq: int,
-    *,
-    target: tuple[int, int],
-    current: bool = False,
-    as_int: bool = True,
-    mission_type: int = MISSION_TYPE_MISSION,
-) -> mavlink2.MAVLink_message:
-    """A stored item as MISSION_ITEM_INT (``as_int``) or MISSION_ITEM for ``target``.
-
-    Global frames go out in their INT form (5, 6, 11) in MISSION_ITEM_INT and in their
-    float form (0, 3, 10) in MISSION_ITEM; local and other frames go out unchanged.
-    """
-    params = (item.param1, item.param2, item.param3, item.param4)
-    if as_int:
-        scale = _int_scale(item.frame)
-        frame = _INT_FRAME.get(item.frame, item.frame)
-        return mavlink2.MAVLink_mission_item_int_message(
-            target[0], target[1], seq, frame, item.command, int(current), int(item.autocontinue),
-            *params, _to_int32(item.x * scale), _to_int32(item.y * scale), item.z,
-            mission_type,
-        )
-    frame = _FLOAT_FRAME.get(item.frame, item.frame)
-    return mavlink2.MAVLink_mission_item_message(
-        target[0], target[1], seq, frame, item.command, int(current), int(item.autocontinue),
-        *params, item.x, item.y, item.z, mission_type,
-    )
 
 
 def _mission_type(msg: mavlink2.MAVLink_message) -> int:
