@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass
 
 from hexlink.state import VehicleState
 
-__all__ = ["SAFE_TOUCHDOWN_MPS", "FailureFigures", "FailureWatch", "tilt_rad"]
+__all__ = ["SAFE_TOUCHDOWN_MPS", "FailureFigures", "FailureWatch", "on_ground", "tilt_rad", "touches_down"]
 
 SAFE_TOUCHDOWN_MPS = 1.0
 _GROUND_M = 1e-3  # down within a millimetre of the ground (d = 0): touching it
@@ -30,6 +30,12 @@ def touches_down(previous_down_m: float, down_m: float) -> bool:
     """Whether a vehicle that was above the ground at ``previous_down_m`` (NED down, m) is on
     it at ``down_m``: the touchdown every failsafe landing ends at."""
     return previous_down_m < -_GROUND_M <= down_m
+
+
+def on_ground(down_m: float) -> bool:
+    """Whether a vehicle at ``down_m`` (NED down, m) is on the ground: a failsafe landing
+    that begins there (a false alarm while it stands at the start) has landed already."""
+    return down_m >= -_GROUND_M
 
 
 def tilt_rad(state: VehicleState) -> float:

@@ -131,6 +131,19 @@ def test_a_false_alarm_lands_and_the_run_ends_at_touchdown():
     assert run.end_plant_state is not None and run.end_plant_state[2] == 0.0  # on the ground (omni x: n, e, d, ...)
 
 
+def test_a_false_alarm_on_the_ground_has_landed_already():
+    # Found by the comparison sweep: the omni on its filter, standing at climb_descent's
+    # start on the ground, believes itself 0.4 m up and about 1 m aside (baro and GPS
+    # error), pushes into the ground to reach its first waypoint, and the ground's reaction
+    # reads as a lost rotor 6 (issue 13's open ground-start case). The landing that starts
+    # on the ground has ended; before, the run waited for a touchdown that never came.
+    config = RunConfig(state_source="estimate", sensor_seed=582579117)
+    waypoints = load_waypoints(str(MISSIONS / "climb_descent.plan"), "omni-hex", attitude_items=True, minimum=1)
+    run = fly_omni(list(waypoints), "lyapunov-di", OMNI, config)
+    assert run.status is RunStatus.LANDED and "false alarm" in run.reason, run.reason
+    assert run.sim_time_s < 10.0
+
+
 def test_the_vehicle_says_what_happened_and_switches_to_land():
     from test_vehicle import Rig  # a vehicle flying a mission, and its clock
 
