@@ -24,6 +24,7 @@ from sim.sweep_summary import SUMMARY_FIGURES, GroupSummary
 __all__ = ["PivotTable", "markdown", "parse_pivot", "pivot", "plot_heatmaps", "write_pivot"]
 
 _COMPLETED = ("completed",)
+_FLOOR = 1e-3  # m: the heat maps' lowest colour
 
 
 @dataclass(frozen=True)
@@ -68,31 +69,32 @@ def pivot(groups: Sequence[GroupSummary], row_axis: str, column_axis: str,
         raise ValueError(f"unknown figure {figure!r}")
     split_axes = [name for name, _ in groups[0].values if name not in (row_axis, column_axis)] if groups else []
     tables: dict[tuple[tuple[str, str], ...], dict[tuple[str, str], GroupSummary]] = {}
-    rows: dict[tuple, list[str]] = {}
-    columns: dict[tuple, list[str]] = {}
+    # One row and column order for every table (first seen over all groups), so that the
+    # tables read side by side; a table lists the rows and columns it has groups in.
+    order: dict[str, dict[str, int]] = {row_axis: {}, column_axis: {}}
     for group in groups:
         values = dict(group.values)
         split = tuple((name, values[name]) for name in split_axes)
         row, column = values[row_axis], values[column_axis]
         tables.setdefault(split, {})[(row, column)] = group
-        if row not in rows.setdefault(split, []):
-            rows[split].append(row)
-        if column not in columns.setdefault(split, []):
-            columns[split].append(column)
+        order[row_axis].setdefault(row, len(order[row_axis]))
+        order[column_axis].setdefault(column, len(order[column_axis]))
     out = []
     for split, cells in tables.items():
+        rows = sorted({r for r, _ in cells}, key=order[row_axis].__getitem__)
+        columns = sorted({c for _, c in cells}, key=order[column_axis].__getitem__)
         value_rows, count_rows = [], []
-        for row in rows[split]:
+        for row in rows:
             value_row: list[float | None] = []
             count_row: list[tuple[int, int] | None] = []
-            for column in columns[split]:
+            for column in columns:
                 group = cells.get((row, column))
                 value_row.append(None if group is None else group.figure(figure))
                 count_row.append(None if group is None else
                                  (sum(n for outcome, n in group.outcomes if outcome in _COMPLETED), group.runs))
             value_rows.append(tuple(value_row))
             count_rows.append(tuple(count_row))
-        out.append(PivotTable(split, row_axis, column_axis, tuple(rows[split]), tuple(columns[split]), figure,
+        out.append(PivotTable(split, row_axis, column_axis, tuple(rows), tuple(columns), figure,
                               tuple(value_rows), tuple(count_rows)))
     return out
 
@@ -128,14 +130,16 @@ def plot_heatmaps(tables: Sequence[PivotTable], path: str | os.PathLike[str], ti
     from matplotlib.colors import LogNorm
 
     finite = [v for t in tables for row in t.values for v in row if v is not None and v > 0 and math.isfinite(v)]
-    low, high = (min(finite), max(finite)) if finite else (1e-3, 1.0)
-    norm = LogNorm(vmin=low, vmax=max(high, low * 10.0))
+    # Below a millimetre is "on the line" (a run that never left its start reads 1e-11 m):
+    # the colours start there, so such a cell does not stretch the scale for the others.
+    low, high = (max(min(finite), _FLOOR), max(finite)) if finite else (_FLOOR, 1.0)
+    norm = LogNorm(vmin=low, vmax=max(high, low * 10.0), clip=True)
     columns = min(3, max(1, len(tables)))
     lines = math.ceil(len(tables) / columns) if tables else 1
     width = max(len(t.columns) for t in tables) if tables else 1
     height = max(len(t.rows) for t in tables) if tables else 1
     fig, axes = plt.subplots(lines, columns, figsize=(columns * (1.0 * width + 2.5), lines * (0.42 * height + 1.6)),
-                             squeeze=False)
+                             squeeze=False, layout="constrained")
     image = None
     for ax, table in zip(axes.flat, tables):
         data = [[math.nan if v is None or v <= 0 else v for v in row] for row in table.values]
@@ -158,10 +162,10 @@ def plot_heatmaps(tables: Sequence[PivotTable], path: str | os.PathLike[str], ti
         ax.axis("off")
     if image is not None:
         figure = tables[0].figure if tables else ""
-        fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8, label=f"{figure} (log scale)")
+        fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.6, label=f"{figure}, m (log scale)")
     if title:
         fig.suptitle(title)
-    fig.savefig(path, dpi=100, bbox_inches="tight")
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
