@@ -35,11 +35,14 @@ from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from fastcrc import crc16
+
 from hexlink.errors import HexlinkError
 from hexlink.signing import SignatureFirst, SigningState, SuspectTimestamp, setup_signing
 from hexlink.wire import (
     MessageLayout,
     Packet,
+    crc_extra_bytes,
     crc_ok,
     frame_size,
     mavlink,
@@ -79,6 +82,13 @@ Address = tuple[str, int]
 
 _MAX_DATAGRAM = 65535
 _KNOWN_IDS = frozenset(mavlink.mavlink_map)  # the dialect's message ids
+# MAVLink framing, as hexlink.wire reads it (UdpEndpoint.parse writes it out).
+_V1, _V2 = 0xFE, 0xFD
+_V1_OVERHEAD, _V2_OVERHEAD = 8, 12
+_SIGNATURE_LEN = 13
+_IFLAG_SIGNED = 0x01
+_EXTRA_BYTES = crc_extra_bytes()
+_mcrf4xx = crc16.mcrf4xx
 
 
 class _LinkMAVLink(SignatureFirst, mavlink.MAVLink):
@@ -344,19 +354,50 @@ class UdpEndpoint:
         A frame that fails its CRC may be garbage that happens to hold a magic byte, so the
         search goes on from the byte after its start: a real packet behind it is still found.
         Each stretch of bytes that yields nothing counts as one bad packet.
+
+        The framing (:func:`hexlink.wire.frame_size`, :func:`~hexlink.wire.packet_header`)
+        and, for packets that are only CRC-checked, the check (:func:`~hexlink.wire.crc_ok`)
+        are written out here: this runs for every datagram of both links, 250 times a
+        second on the plant link, where the calls cost more than the work.
         """
         counters = self.counters
         counters.datagrams_in += 1
         packets: list[Packet] = []
+        peers = self.peers
+        decode_ids = self.decode_ids
+        # Only CRC-checked (not decoded) when not asked for and the link is unsigned.
+        check_only = decode_ids is not None and self.mav.signing.secret_key is None
         i, n = 0, len(data)
         in_garbage = False
         while i < n:
-            size = frame_size(data, i)
+            magic = data[i]
+            if magic == _V2 and i + 3 <= n and not data[i + 2] & ~_IFLAG_SIGNED:
+                size = _V2_OVERHEAD + data[i + 1] + (_SIGNATURE_LEN if data[i + 2] & _IFLAG_SIGNED else 0)
+            elif magic == _V1 and i + 2 <= n:
+                size = _V1_OVERHEAD + data[i + 1]
+            else:
+                size = 0
             if size and i + size <= n:
-                packet = self._packet(data[i:i + size])
+                raw = data[i:i + size]
+                if magic == _V2:
+                    msgid, sysid, compid = raw[7] | raw[8] << 8 | raw[9] << 16, raw[5], raw[6]
+                    end = size - 2 - (_SIGNATURE_LEN if raw[2] & _IFLAG_SIGNED else 0)
+                else:
+                    msgid, sysid, compid, end = raw[5], raw[3], raw[4], size - 2
+                packet: Packet | None
+                if msgid not in _KNOWN_IDS:
+                    counters.unknown_packets += 1
+                    packet = None
+                elif check_only and msgid not in decode_ids:  # type: ignore[operator]
+                    extra = _EXTRA_BYTES.get(msgid)
+                    packet = (Packet(msgid, sysid, compid, raw, None)
+                              if extra is not None and _mcrf4xx(extra, _mcrf4xx(raw[1:end])) == raw[end] | raw[end + 1] << 8
+                              else None)
+                else:
+                    packet = self._decoded(raw, msgid, sysid, compid)
                 if packet is not None:
                     packets.append(packet)
-                    self.peers[(packet.sysid, packet.compid)] = address
+                    peers[(sysid, compid)] = address
                     i += size
                     in_garbage = False
                     continue
@@ -370,7 +411,7 @@ class UdpEndpoint:
     def _packet(self, raw: bytes) -> Packet | None:
         """The packet, or None if it fails its CRC or signature or has an id the dialect does
         not know (its CRC cannot be checked, so it may as well be garbage: the search goes on
-        inside it)."""
+        inside it). :meth:`parse` does the same inline."""
         msgid, sysid, compid, trailer = packet_header(raw)
         if msgid not in _KNOWN_IDS:
             self.counters.unknown_packets += 1
@@ -381,10 +422,16 @@ class UdpEndpoint:
             if not crc_ok(raw, msgid, trailer):
                 return None
             return Packet(msgid, sysid, compid, raw, None)
+        return self._decoded(raw, msgid, sysid, compid)
+
+    def _decoded(self, raw: bytes, msgid: int, sysid: int, compid: int) -> Packet | None:
+        """The packet decoded by pymavlink (its CRC and, on a signed link, its signature
+        checked there), ``msg`` None unless its id was asked for; None if it fails."""
         try:
             msg = self.mav.decode(bytearray(raw))
         except Exception:  # noqa: BLE001 - pymavlink raises MAVError and, on odd payloads, more
             return None
+        wanted = self.decode_ids is None or msgid in self.decode_ids
         return Packet(msgid, sysid, compid, raw, msg if wanted else None, bool(getattr(msg, "_signed", False)))
 
 

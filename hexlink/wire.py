@@ -22,6 +22,7 @@ __all__ = [
     "MessageLayout",
     "Packet",
     "WireMessage",
+    "crc_extra_bytes",
     "crc_ok",
     "frame_size",
     "mavlink",
@@ -75,6 +76,12 @@ def packet_header(packet: bytes) -> tuple[int, int, int, int]:
         trailer = 2 + (_SIGNATURE_LEN if packet[2] & _IFLAG_SIGNED else 0)
         return packet[7] | packet[8] << 8 | packet[9] << 16, packet[5], packet[6], trailer
     return packet[5], packet[3], packet[4], 2
+
+
+def crc_extra_bytes() -> dict[int, bytes]:
+    """Each dialect message id's CRC extra as the one byte the checksum takes last (a copy:
+    for readers that write :func:`crc_ok` out in their own loop)."""
+    return dict(_EXTRA_BYTES)
 
 
 def crc_ok(packet: bytes, msgid: int, trailer: int) -> bool:
@@ -163,13 +170,13 @@ class MessageLayout:
     def unpack(self, raw: bytes) -> tuple:
         """The values (wire order) of a CRC-checked packet of this type (v1 or v2)."""
         if raw[0] == _V2:
-            end = len(raw) - 2 - (_SIGNATURE_LEN if raw[2] & _IFLAG_SIGNED else 0)
-            payload = raw[10:end]
+            start, end = 10, len(raw) - 2 - (_SIGNATURE_LEN if raw[2] & _IFLAG_SIGNED else 0)
         else:
-            payload = raw[6:-2]
-        if len(payload) < self.size:  # MAVLink 2 strips trailing zeros
-            payload = payload + bytes(self.size - len(payload))
-        return self.struct.unpack(payload[:self.size])
+            start, end = 6, len(raw) - 2
+        if end - start >= self.size:  # the whole payload (or more, read up to the type's size)
+            return self.struct.unpack_from(raw, start)
+        payload = raw[start:end]  # MAVLink 2 strips trailing zeros
+        return self.struct.unpack(payload + bytes(self.size - len(payload)))
 
     @functools.cached_property
     def dtype(self):

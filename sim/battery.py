@@ -192,6 +192,12 @@ class Battery:
     def __init__(self, spec: BatterySpec) -> None:
         self.spec = spec
         self.state = BatteryState(voltage_v=spec.cells * cell_open_circuit_v(spec.start_soc))
+        # What rotor_power_w and electrical_power_w compute from the spec on every call, once
+        # (the same operations on the same numbers: the same bits), for advance, which runs
+        # every control period of the plant.
+        self._rotor_root = math.sqrt(2.0 * spec.air_density_kgpm3 * spec.disk_area_m2)
+        self._resistance_ohm = spec.cells * spec.cell_resistance_ohm
+        self._gains: dict[float, float] = {}  # dt_s -> the current filter's gain
 
     @property
     def soc(self) -> float:
@@ -204,15 +210,24 @@ class Battery:
         thrusts at the end of each control period), at the state of charge of its start."""
         spec = self.spec
         state = self.state
-        ocv = spec.cells * cell_open_circuit_v(self.soc)
-        resistance = spec.cells * spec.cell_resistance_ohm
-        power = electrical_power_w(thrusts_n, spec)
+        ocv = spec.cells * cell_open_circuit_v(spec.start_soc - state.consumed_ah / spec.capacity_ah)
+        resistance = self._resistance_ohm
+        # electrical_power_w written out with the spec's constants taken once.
+        shaft = 0.0
+        root, merit = self._rotor_root, spec.figure_of_merit
+        for thrust in thrusts_n:
+            t = abs(thrust)
+            if t > 0.0 and t != math.inf:  # NaN and infinity count as 0 (rotor_power_w)
+                shaft += t * math.sqrt(t) / root / merit
+        power = shaft / spec.drive_efficiency + spec.avionics_w
         current = battery_current_a(power, ocv, resistance)
         voltage = ocv - current * resistance
         if not dt_s > 0.0:
             self.state = state._replace(current_a=current, voltage_v=voltage)
             return
-        gain = 1.0 - math.exp(-dt_s / _CURRENT_TAU_S)
+        gain = self._gains.get(dt_s)
+        if gain is None:
+            gain = self._gains[dt_s] = 1.0 - math.exp(-dt_s / _CURRENT_TAU_S)
         previous = state.smoothed_current_a if state.consumed_ah > 0.0 else current  # the first step starts it
         smoothed = previous + (current - previous) * gain
         self.state = BatteryState(state.consumed_ah + current * dt_s / 3600.0,

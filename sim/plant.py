@@ -46,7 +46,9 @@ Floods
 due, it stops reading and runs :meth:`PlantServer.poll` first, so a flood on the plant port
 (garbage, strangers' heartbeats, tens of thousands of datagrams a second) delays what the
 plant owes by a few reads at most (16 per pass are always read, so that a plant that is
-always behind still hears its companion). Foreign datagrams cost a ``recvfrom`` and an
+always behind still hears its companion); a datagram that made the plant send something
+(controls answered with the next state) ends the pass too, so that the lockstep exchange
+costs one read per state. Foreign datagrams cost a ``recvfrom`` and an
 address comparison; only the companion's are parsed (and, on a signed link, verified).
 While the plant may pair (no companion yet, or its companion silent past the re-pair
 timeout) every source's datagrams are parsed: a new companion's first packet must count.
@@ -416,8 +418,9 @@ class PlantServer:
     def _advance(self, steps: int) -> None:
         physics = self.physics
         physics.advance(self.thrusts_n, steps)
-        if self.battery is not None:
-            self.battery.advance(physics.rotor_thrusts_n(), steps * self.dt_s)
+        battery = self.battery
+        if battery is not None:
+            battery.advance(physics.rotor_thrusts_n(), steps * self.dt_s)
         if not all(map(math.isfinite, physics.x)):
             self.say(f"hexsim plant: the state stopped being finite at t = {self.time_s:.3f} s; "
                      "the vehicle is put back landed at home")
@@ -452,12 +455,14 @@ class PlantServer:
         """The datagram of the current state (:meth:`sim.plant_packets.PlantOutbox.state`), the
         sensors' HIL_SENSOR / HIL_GPS when the plant simulates them, and the battery's
         BATTERY_STATUS when it is due."""
-        state = self.physics.vehicle_state()
-        datagram = self.outbox.state(state, self.time_us, self.time_s, self.physics.failures)
+        physics = self.physics
+        state = physics.vehicle_state()
+        time_us = self.time_us
+        datagram = self.outbox.state(state, time_us, self.time_s, physics.failures)
         if self.sensors is not None:
-            datagram += self.outbox.sensors(self.sensors.step(state, self.physics.specific_force_body()))
-        if self.battery is not None and self.time_us >= self._battery_due_us:
-            self._battery_due_us = self.time_us + round(PLANT_BATTERY_PERIOD_S * 1e6)
+            datagram += self.outbox.sensors(self.sensors.step(state, physics.specific_force_body()))
+        if self.battery is not None and time_us >= self._battery_due_us:
+            self._battery_due_us = time_us + round(PLANT_BATTERY_PERIOD_S * 1e6)
             datagram += self.outbox.battery_status(self.battery.reading())
         return datagram
 
@@ -526,6 +531,13 @@ def serve(
                 continue
             packets = endpoint.parse(data, address)
             if packets:
-                send(server.handle(packets, address, now))
+                out = server.handle(packets, address, now)
+                if out:
+                    # A state (or an answer) went out: what is owed is paid, and the next
+                    # pass's wait returns at once for whatever else waits. In lockstep this
+                    # is every control period: a read that would only find the socket empty
+                    # is saved.
+                    send(out)
+                    break
                 due = server.next_wakeup(now)
         send(server.poll(clock()))

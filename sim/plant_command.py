@@ -17,6 +17,7 @@ import math
 import os
 import signal
 import sys
+import time
 
 from hexlink import instances, sensor_options
 from hexlink.airframe import load_airframe
@@ -100,12 +101,17 @@ def parse_companion(text: str | None) -> Address | None:
         raise UserError(f"--companion {text!r}: {exc}") from None
 
 
-def _or_orphaned(should_stop):
+_PARENT_LOOK_S = 0.1  # how often a plant started --exit-with-parent looks for its parent
+
+
+def _or_orphaned(should_stop, clock=time.monotonic):
     """``should_stop`` that is also true once the parent process is gone.
 
     Linux: the kernel sends SIGTERM when the parent dies (PR_SET_PDEATHSIG, set here in the
     child itself, which is safe where a ``preexec_fn`` is not); everywhere: the parent id
-    changes when the parent dies, checked on every loop (every 0.1 s at the latest).
+    changes when the parent dies, looked at every 0.1 s of ``clock`` (the loop asks on every
+    pass, thousands of times a second in lockstep, and a system call each time would cost
+    more than the answer is worth).
     """
     parent = os.getppid()
     if sys.platform.startswith("linux"):
@@ -115,7 +121,18 @@ def _or_orphaned(should_stop):
             ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
         except (OSError, AttributeError):  # no prctl: the parent-id check below still works
             parent = os.getppid()
-    return lambda: should_stop() or os.getppid() != parent
+    next_look = [-math.inf]
+
+    def stop() -> bool:
+        if should_stop():
+            return True
+        now = clock()
+        if now < next_look[0]:
+            return False
+        next_look[0] = now + _PARENT_LOOK_S
+        return os.getppid() != parent
+
+    return stop
 
 
 def _check(args: argparse.Namespace) -> None:

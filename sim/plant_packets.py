@@ -121,13 +121,23 @@ class PlantOutbox:
         seq = mav.seq
         system = mav.srcSystem
         signing = self.signing
-        odometry = self._odometry_packer()
+        odometry = self._odometry
+        if odometry is None or odometry.tail[_RESET_COUNTER_IN_TAIL] != self.reset_counter:
+            odometry = self._odometry_packer()
         out = odometry.pack(seq, system, PLANT_COMPONENT_ID, time_us, n, e, d, qw, qx, qy, qz, vn, ve, vd, p, q, r,
                             signing=signing)
-        # HIL_STATE_QUATERNION: specific force (mG) from the velocity change over the period.
-        ax, ay, az = self._specific_force_body(velocity, qw, qx, qy, qz)
+        # HIL_STATE_QUATERNION: specific force (mG) from the velocity change over the period
+        # (_specific_force_body, written out: this runs every control period).
+        period = self.period_s
+        pvn, pve, pvd = self._previous_velocity
+        a0, a1, a2 = (vn - pvn) / period, (ve - pve) / period, (vd - pvd) / period
+        a2 -= self.gravity_mps2
+        ax = (1 - 2 * (qy * qy + qz * qz)) * a0 + 2 * (qx * qy + qw * qz) * a1 + 2 * (qx * qz - qw * qy) * a2
+        ay = 2 * (qx * qy - qw * qz) * a0 + (1 - 2 * (qx * qx + qz * qz)) * a1 + 2 * (qy * qz + qw * qx) * a2
+        az = 2 * (qx * qz + qw * qy) * a0 + 2 * (qy * qz - qw * qx) * a1 + (1 - 2 * (qx * qx + qy * qy)) * a2
         self._previous_velocity = velocity
-        speed = _uint16(math.sqrt(vn * vn + ve * ve + vd * vd) * 100.0)
+        speed = math.sqrt(vn * vn + ve * ve + vd * vd) * 100.0
+        speed = round(speed) if 0.0 <= speed <= 65535.0 else _uint16(speed)
         vn, ve, vd = vn * 100.0, ve * 100.0, vd * 100.0
         ax, ay, az = ax * 1000.0 / _G0, ay * 1000.0 / _G0, az * 1000.0 / _G0
         out += _HIL_STATE.pack(

@@ -77,7 +77,7 @@ they were, byte for byte.
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Collection, Iterable, Sequence
 from typing import Any, NamedTuple
 
 from hexlink.airframe import Airframe
@@ -303,8 +303,14 @@ class CompanionCore(GroundStationFigures, InjectionFigures):
         batch, system = read_plant_datagrams(datagrams, self._injections.on_ack, self._on_battery)
         if system is not None:
             self._plant_system = system
-        fresh = [i for i, d in enumerate(batch) if d.odometry is not None and odometry_time_us(d.odometry) != self._answered_us]
-        keep = set(fresh[-_MAX_BACKLOG:])
+        keep: Collection[int]
+        if len(batch) == 1:  # lockstep: one datagram per call
+            odometry = batch[0].odometry
+            keep = (0,) if odometry is not None and odometry_time_us(odometry) != self._answered_us else ()
+        else:
+            fresh = [i for i, d in enumerate(batch)
+                     if d.odometry is not None and odometry_time_us(d.odometry) != self._answered_us]
+            keep = set(fresh[-_MAX_BACKLOG:])
         for i, (raws, fields, sensor, gps) in enumerate(batch):
             state = None if fields is None else state_from_odometry(fields)
             self.last_truth = state
@@ -458,25 +464,31 @@ class CompanionCore(GroundStationFigures, InjectionFigures):
         self._control_step(time_us, state, now)
 
     def _control_step(self, time_us: int, state: VehicleState, now: float) -> None:
-        plan = self.vehicle.plan
-        self.slot.follow(plan, state, self._params())
-        if self._injections:
-            for report in self._injections.due_reports(now):
+        vehicle = self.vehicle
+        slot = self.slot
+        plan = vehicle.plan
+        slot.follow(plan, state, self._params())
+        injections = self._injections
+        if injections:
+            for report in injections.due_reports(now):
                 self.controller_failure_report(report.rotor, report.effectiveness, now)
-        thrusts, info, progress, flying = self.slot.step(plan, state)
+        thrusts, info, progress, flying = slot.step(plan, state)
         controls = pack_controls(self.plant_mav, time_us, thrusts, self.airframe, flying)
-        self._answer = ([*self._injections.packets(self.plant_mav, self._plant_system, self.clock.now_us), controls]
-                        if self._injections else [controls])
         self._answered_us = time_us
         self.steps += 1
-        self._send_answer(self._answer)
-        self.gcs.broadcast(self.vehicle.observe(state, thrusts, progress, now, gcs_s=self.gcs_s))
-        if getattr(info, "fault_new", False) and hasattr(self.vehicle, "on_rotor_failure"):
+        if injections:
+            self._answer = [*injections.packets(self.plant_mav, self._plant_system, self.clock.now_us), controls]
+            self._send_answer(self._answer)
+        else:
+            self._answer = [controls]
+            self._send_plant(controls)  # _send_answer's one-packet case
+        self.gcs.broadcast(vehicle.observe(state, thrusts, progress, now, gcs_s=self.gcs_s))
+        if info is not None and getattr(info, "fault_new", False) and hasattr(vehicle, "on_rotor_failure"):
             # A rotor failure found or taken in by the controller: the vehicle says so and,
             # where the response lands, switches to LAND (the next step rebuilds for it).
-            self.gcs.broadcast(self.vehicle.on_rotor_failure(info.fault_response, now))
+            self.gcs.broadcast(vehicle.on_rotor_failure(info.fault_response, now))
         if self.on_step is not None:
-            self.on_step(StepRecord(state, thrusts, info, progress, plan, self.controller, self.last_truth))
+            self.on_step(StepRecord(state, thrusts, info, progress, plan, slot.controller, self.last_truth))
         self._tick()
 
     def _on_battery(self, values: tuple) -> None:
@@ -547,6 +559,9 @@ class CompanionCore(GroundStationFigures, InjectionFigures):
             self.gcs.broadcast(self.vehicle.tick(self.now_s, gcs_s=self.gcs_s))
 
     def _flush(self) -> list[Send]:
-        out = self._out[:]  # the list itself is shared with the ground-station side
-        self._out.clear()
-        return out
+        out = self._out
+        if not out:
+            return []
+        flushed = out[:]  # the list itself is shared with the ground-station side
+        out.clear()
+        return flushed

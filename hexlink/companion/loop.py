@@ -69,7 +69,7 @@ import time
 from collections.abc import Callable
 
 from hexlink.companion.core import CompanionCore, Link, Send
-from hexlink.link import DEFAULT_HOST, QGC_PORT, Poller, UdpEndpoint, mavlink
+from hexlink.link import DEFAULT_HOST, QGC_PORT, Address, Packet, Poller, UdpEndpoint, mavlink
 
 __all__ = ["MAX_GCS_DATAGRAM_BYTES", "CompanionLoop", "freeze_startup_objects", "open_gcs_link",
            "open_plant_link"]
@@ -175,6 +175,9 @@ class CompanionLoop:
         self._period_start = wall_clock()
         self._in_spent = 0.0
         self._out_spent = 0.0
+        # What the last report to the core of the ground stations' backlog said (waiting);
+        # True before any, so that the first pass reports.
+        self._backlog_reported = True
         self.reset_figures()
 
     @classmethod
@@ -244,8 +247,9 @@ class CompanionLoop:
         core = self.core
         gcs = self.gcs_link
         wall = self._wall()
-        if self.plant_link.wait(0.0):
-            self._drain_plant(self._plant_clear)  # it came while the loop was busy
+        first = self.plant_link.receive_nowait()  # a read, not a look and then a read
+        if first is not None:
+            self._drain_plant(self._plant_clear, first)  # it came while the loop was busy
         else:
             budget = self._budget_left(wall)
             due = core.next_timer_wall_s
@@ -303,13 +307,16 @@ class CompanionLoop:
         self._plant_clear = (self._wall(), _cpu())
         return False
 
-    def _drain_plant(self, arrived_after: tuple[float, float] | None) -> None:
-        """Everything waiting on the plant link, to the core at once (its backlog rule needs
-        the whole batch); the answers go out first, then the lateness is taken."""
-        datagrams = []
+    def _drain_plant(self, arrived_after: tuple[float, float] | None,
+                     first: tuple[list[Packet], Address] | None = None) -> None:
+        """Everything waiting on the plant link (after ``first``, the datagram already read,
+        if any), to the core at once (its backlog rule needs the whole batch); the answers
+        go out first, then the lateness is taken."""
+        datagrams = [] if first is None else [first[0]]
         emptied: tuple[float, float] | None = None
-        for _ in range(_MAX_DATAGRAMS_PER_PASS):
-            got = self.plant_link.receive_nowait()
+        receive = self.plant_link.receive_nowait
+        for _ in range(_MAX_DATAGRAMS_PER_PASS - len(datagrams)):
+            got = receive()
             if got is None:
                 emptied = (self._wall(), _cpu())
                 break
@@ -371,11 +378,17 @@ class CompanionLoop:
         plant datagram waiting; then tell the core whether some were left waiting."""
         core = self.core
         shed = 0
+        read = False
         while True:
             got = link.receive_bytes_nowait()
             if got is None:
-                self._send(core.gcs_backlog(False, self._wall()))
+                if read or self._backlog_reported:
+                    # (Nothing read since a report of no backlog: the core's flood meter has
+                    # nothing to hear, and the call is skipped.)
+                    self._send(core.gcs_backlog(False, self._wall()))
+                    self._backlog_reported = False
                 return
+            read = True
             data, address = got
             self.gcs_datagrams += 1
             if not core.gcs_admit(address, self._wall()):
@@ -401,10 +414,14 @@ class CompanionLoop:
             if self._wall() >= deadline:
                 self.gcs_budget_cuts += 1
                 break
-        self._send(core.gcs_backlog(link.wait(0.0), self._wall()))
+        waiting = link.wait(0.0)
+        self._send(core.gcs_backlog(waiting, self._wall()))
+        self._backlog_reported = waiting
 
     def _send_paced(self, deadline: float) -> None:
         core = self.core
+        if core.next_paced_wall_s(self._wall()) is None:
+            return  # nothing waits for bandwidth (paced would send nothing)
         while True:
             sends = core.paced(self._wall(), _PACED_CHUNK)
             if not sends:
