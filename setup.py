@@ -92,6 +92,13 @@ COMPILED_MODULES = [
     "sim/sensors.py",
     # The estimate's errors against the truth: every control step of an estimate-mode run.
     "sim/estimate_errors.py",
+    # The plant link's codec and the plant's outbox and timers: both processes of the
+    # lockstep pair run them for every state (issue 13's lockstep speed).
+    "hexlink/frame_packers.py",
+    "hexlink/plant_link.py",
+    "hexlink/companion/plant_intake.py",
+    "sim/plant_packets.py",
+    "sim/plant_timing.py",
 ]
 
 def should_compile(setting: str | None, *, editable: bool, mypyc_importable: bool) -> bool:

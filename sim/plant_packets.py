@@ -136,8 +136,8 @@ class PlantOutbox:
         ay = 2 * (qx * qy - qw * qz) * a0 + (1 - 2 * (qx * qx + qz * qz)) * a1 + 2 * (qy * qz + qw * qx) * a2
         az = 2 * (qx * qz + qw * qy) * a0 + 2 * (qy * qz - qw * qx) * a1 + (1 - 2 * (qx * qx + qy * qy)) * a2
         self._previous_velocity = velocity
-        speed = math.sqrt(vn * vn + ve * ve + vd * vd) * 100.0
-        speed = round(speed) if 0.0 <= speed <= 65535.0 else _uint16(speed)
+        speed_cmps = math.sqrt(vn * vn + ve * ve + vd * vd) * 100.0
+        speed = round(speed_cmps) if 0.0 <= speed_cmps <= 65535.0 else _uint16(speed_cmps)
         vn, ve, vd = vn * 100.0, ve * 100.0, vd * 100.0
         ax, ay, az = ax * 1000.0 / _G0, ay * 1000.0 / _G0, az * 1000.0 / _G0
         out += _HIL_STATE.pack(

@@ -246,3 +246,33 @@ def test_hexsim_plant_bad_aerodynamics_options_are_one_sentence(argv, sentence):
     with Process(hexsim_command("plant", "--port", "0", *argv)) as plant:
         assert plant.wait(20.0) == 2
         assert plant.stderr == [sentence]
+
+
+def test_a_plant_started_with_exit_with_parent_looks_for_its_parent_every_tenth_of_a_second(monkeypatch):
+    """--exit-with-parent: the parent id is looked at (a system call) at most every 0.1 s of
+    the loop's clock, not on each of its thousands of passes a second, and a change of it
+    stops the loop at the next look."""
+    from sim import plant_command
+
+    parent = [4242]
+    looks = []
+
+    def getppid():
+        looks.append(now[0])
+        return parent[0]
+
+    now = [0.0]
+    monkeypatch.setattr(plant_command.sys, "platform", "not-linux")  # no prctl in this process
+    monkeypatch.setattr(plant_command.os, "getppid", getppid)
+    stop = plant_command._or_orphaned(lambda: False, clock=lambda: now[0])
+    for k in range(1000):  # a thousand passes within 50 ms: one look
+        now[0] = k * 5e-5
+        assert not stop()
+    assert looks == [0.0, 0.0]  # the parent taken at the start, then the first pass's look
+    parent[0] = 1  # the parent died: the plant was re-parented
+    now[0] = 0.0999
+    assert not stop()
+    now[0] = 0.1
+    assert stop()
+    assert not plant_command._or_orphaned(lambda: False, clock=lambda: now[0])()  # a new parent: fine
+    assert plant_command._or_orphaned(lambda: True, clock=lambda: now[0])()  # a signal stops it at once

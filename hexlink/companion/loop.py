@@ -314,9 +314,11 @@ class CompanionLoop:
         go out first, then the lateness is taken."""
         datagrams = [] if first is None else [first[0]]
         emptied: tuple[float, float] | None = None
-        receive = self.plant_link.receive_nowait
+        plant = self.plant_link
         for _ in range(_MAX_DATAGRAMS_PER_PASS - len(datagrams)):
-            got = receive()
+            # A look (poll) before each read: an empty socket costs half as much that way as
+            # a read that fails, and in lockstep the socket is empty after the first.
+            got = plant.receive_nowait() if plant.wait(0.0) else None
             if got is None:
                 emptied = (self._wall(), _cpu())
                 break
@@ -380,7 +382,9 @@ class CompanionLoop:
         shed = 0
         read = False
         while True:
-            got = link.receive_bytes_nowait()
+            # A look first: an empty socket (every pass without ground-station traffic) costs
+            # half as much as a read that fails.
+            got = link.receive_bytes_nowait() if read or link.wait(0.0) else None
             if got is None:
                 if read or self._backlog_reported:
                     # (Nothing read since a report of no backlog: the core's flood meter has

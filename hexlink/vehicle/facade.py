@@ -422,11 +422,10 @@ class Vehicle(RunnerCommands):
         """:meth:`_status` with only what the on-change messages say (mode, armed, the
         system status's inputs, landed and mission state): taken after every call, so the
         arming checks, the battery and the fence are left out (Status's defaults)."""
-        return Status(
-            custom_mode=self.custom_mode, armed=self._commander.armed, state_valid=self._watch.valid,
-            state=None, landed_state=self.landed_state, mission_state=self.mission_state,
-            home=self._navigator.home, armable=False, rotor_failure_mode=self._rotor_failure_mode,
-            failsafe_state=self._navigation.failsafe_state)
+        # Positional, in Status's field order (every control step: keywords cost more).
+        return Status(self.custom_mode, self._commander.armed, self._watch.valid, None, self.landed_state,
+                      self.mission_state, self._navigator.home, False, self._rotor_failure_mode, (False, True),
+                      self._navigation.failsafe_state)
 
     def _drain(self) -> list:
         """What the parts said in this call, then the on-change telemetry."""

@@ -30,6 +30,7 @@ MAVLink, no clock.
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
 
 from hexlink.ground_contact import CONTACT_START, GROUND_BAND_M, contact_step
@@ -92,7 +93,8 @@ class LandDetector:
         else:
             self._contact = CONTACT_START
         down = state.position_ned_m[2]
-        speed = math.sqrt(sum(v * v for v in state.velocity_ned_mps))
+        velocity = state.velocity_ned_mps
+        speed = math.sqrt(sum(map(operator.mul, velocity, velocity)))  # the sum of the squares
         if down > -GROUND_TOLERANCE_M and speed < GROUND_SPEED_MPS:
             if self._ground_since_s is None:
                 self._ground_since_s = now_s

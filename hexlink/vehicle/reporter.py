@@ -145,7 +145,7 @@ class Reporter:
     def thrusts(self, thrusts_n: Sequence[float]) -> None:
         """The motor thrusts (N) just commanded; kept as they were if not numbers."""
         try:
-            self._thrusts_n = tuple(float(t) for t in thrusts_n)[:telemetry.MOTOR_COUNT]
+            self._thrusts_n = tuple(map(float, thrusts_n))[:telemetry.MOTOR_COUNT]
         except (TypeError, ValueError):
             pass
 

@@ -21,6 +21,8 @@ __all__ = ["STATE_TIMEOUT_S", "StateWatch", "is_usable"]
 STATE_TIMEOUT_S = 0.5
 """A state older than this is no longer valid."""
 
+_FLOATS = {float}
+
 
 def is_usable(state: VehicleState | None) -> bool:
     """True for a state with 13 finite numbers (position, velocity, quaternion, rates)."""
@@ -31,8 +33,11 @@ def is_usable(state: VehicleState | None) -> bool:
                   *state.body_rates_radps)
     except (TypeError, AttributeError):
         return False
-    return len(values) == 13 and all(
-        isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+    if len(values) != 13:
+        return False
+    if set(map(type, values)) == _FLOATS:  # every control step: a state of plain floats
+        return all(map(math.isfinite, values))
+    return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
 
 
 class StateWatch:
