@@ -276,6 +276,8 @@ def _time_us(t_s: float) -> int:
 
 
 def _int32(v: float) -> int:
+    if math.isnan(v):  # a fix whose position is unknown travels with its altitude as 0
+        return 0
     return _INT32_MAX if v >= _INT32_MAX else -_INT32_MAX - 1 if v <= -_INT32_MAX - 1 else round(v)
 
 

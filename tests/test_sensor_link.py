@@ -228,6 +228,10 @@ big = st.floats(allow_nan=True, allow_infinity=True)
 # A time whose microseconds overflow a float (found by this property once).
 @example(t=1.8e302, accel=(0.0,) * 3, gyro=(0.0,) * 3, mag=(0.0,) * 3, altitude=0.0, lat=0.0, lon=0.0, alt=0.0,
          velocity=(0.0,) * 3, eph=0.0, fix_type=0)
+# A fix without an altitude (NaN): its position travels as unknown, the altitude as 0 (found
+# by this property too: the altitude's int32 raised).
+@example(t=1.0, accel=(0.0,) * 3, gyro=(0.0,) * 3, mag=(0.0,) * 3, altitude=0.0, lat=0.0, lon=0.0, alt=math.nan,
+         velocity=(0.0,) * 3, eph=0.0, fix_type=3)
 @given(t=big, accel=st.tuples(big, big, big), gyro=st.tuples(big, big, big), mag=st.tuples(big, big, big),
        altitude=big, lat=big, lon=big, alt=big, velocity=st.tuples(big, big, big), eph=big, fix_type=st.integers(-5, 300))
 def test_packers_take_anything(t, accel, gyro, mag, altitude, lat, lon, alt, velocity, eph, fix_type):
