@@ -138,17 +138,22 @@ def bundled_files() -> dict[str, str]:
     return files
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Write every bundled mission into ``argv[0]`` (default: this script's folder)."""
-    args = sys.argv[1:] if argv is None else argv
-    out_dir = Path(args[0]) if args else Path(__file__).resolve().parent
+def write_files(files: dict[str, str], out_dir: Path) -> None:
+    """Write each file name -> text into ``out_dir`` (made if missing), leaving a file whose
+    text would not change untouched, and say which were written."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    for file_name, text in bundled_files().items():
+    for file_name, text in files.items():
         path = out_dir / file_name
         if path.exists() and path.read_text(encoding="utf-8") == text:
             continue
         path.write_text(text, encoding="utf-8")
         print(f"wrote {path}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write every bundled mission into ``argv[0]`` (default: this script's folder)."""
+    args = sys.argv[1:] if argv is None else argv
+    write_files(bundled_files(), Path(args[0]) if args else Path(__file__).resolve().parent)
     return 0
 
 

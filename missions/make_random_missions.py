@@ -21,7 +21,7 @@ import random
 import sys
 from pathlib import Path
 
-from make_missions import Home, PaperWaypoint, waypoint_mission
+from make_missions import Home, PaperWaypoint, waypoint_mission, write_files
 
 from hexlink.mission.files import format_mission
 
@@ -63,14 +63,7 @@ def random_files() -> dict[str, str]:
 def main(argv: list[str] | None = None) -> int:
     """Write every random mission into ``argv[0]`` (default: ``random/`` beside this script)."""
     args = sys.argv[1:] if argv is None else argv
-    out_dir = Path(args[0]) if args else Path(__file__).resolve().parent / "random"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for file_name, text in random_files().items():
-        path = out_dir / file_name
-        if path.exists() and path.read_text(encoding="utf-8") == text:
-            continue
-        path.write_text(text, encoding="utf-8")
-        print(f"wrote {path}")
+    write_files(random_files(), Path(args[0]) if args else Path(__file__).resolve().parent / "random")
     return 0
 
 
