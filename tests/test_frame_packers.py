@@ -144,7 +144,10 @@ def test_the_plants_state_datagram_is_pymavlinks_packets(position, velocity, pre
         return
     assert outbox.state(s, time_us, time_us / 1e6, ()) == expected
     assert outbox.mav.seq == reference.seq
-    assert outbox._previous_velocity == velocity
+    # Element by element, NaN equal to NaN (a compiled outbox keeps new float objects, and
+    # tuples compare NaN by identity).
+    assert all(a == b or (math.isnan(a) and math.isnan(b)) for a, b in zip(outbox._previous_velocity, velocity,
+                                                                          strict=True))
     # The next state too (the previous velocity carried over, the packer reused).
     assert outbox.state(s, time_us + 4000, time_us / 1e6, ()) == _reference_state_datagram(
         reference, s, time_us + 4000, velocity, 0.004, 9.81, home, outbox.reset_counter)

@@ -136,7 +136,9 @@ def test_a_stopped_lifting_rotor_found_by_the_detector_lands_softly_on_the_five_
     result = fly_omni(waypoints, "lyapunov-di", OMNI, RunConfig(motor_failures=(MotorFailure(rotor, fail_s, 0.0),)))
     figures = result.rotor_failure
     assert result.status is RunStatus.LANDED, result.reason
-    assert figures.detection_source == "detected" and figures.detection_delay_s < 0.05
+    # 52 ms with the detector's 15 m/s unknown-wind floor (44 ms at 10 m/s): the floor the
+    # comparison sweep's gusts needed.
+    assert figures.detection_source == "detected" and figures.detection_delay_s < 0.06
     assert (figures.mode, figures.action, figures.outcome) == ("five_rotors", "land", "landed")
     assert figures.touchdown_speed_mps <= 0.5
     assert figures.failure_to_touchdown_m < 2.0

@@ -602,6 +602,14 @@ def _lockstep_flight(states: int, flood: int = 0) -> tuple[list[tuple], dict[str
                         flooder = threading.Thread(target=spray, daemon=True)
                         flooder.start()
                 link.send_bytes(answer, address)  # a re-sent state gets the same answer again
+        # The last answer is on its way: the plant has applied it once it sends the next state,
+        # and only then do its counters hold every answer (read earlier, they may miss it).
+        while True:
+            assert time.monotonic() < deadline, "the plant did not take the last answer"
+            got = link.receive(0.5)
+            if got and any(p.msgid == _ODOMETRY_ID and _ODOMETRY.unpack(p.raw)[0] != answered for p in got[0]):
+                break
+            link.send_bytes(answer, address)
         flooder.join(30.0) if flooder.is_alive() else None
         stats = _stats(plant)
     link.close()
