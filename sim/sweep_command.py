@@ -159,9 +159,6 @@ def run(args: argparse.Namespace) -> int:
     print(sweep_summary.markdown(groups))
     title = f"{Path(args.out).name}: {len(rows)} runs"
     written = sweep_summary.write_summary(args.out, groups, title=title)
-    if len(groups) > sweep_summary.MAX_BOX_GROUPS:
-        _say(f"{len(groups)} groups are too many for box plots (at most {sweep_summary.MAX_BOX_GROUPS}): "
-             "--group-by fewer axes, or --pivot for heat maps")
     if pivot_axes is not None:
         written += sweep_pivot.write_pivot(args.out, sweep_pivot.pivot(groups, *pivot_axes, args.pivot_figure),
                                            title=title)

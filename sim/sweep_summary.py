@@ -32,8 +32,9 @@ __all__ = [
     "write_summary",
 ]
 
-MAX_BOX_GROUPS = 80
-"""More groups than this get no box plots (a box per group would be unreadable)."""
+MAX_BOX_GROUPS = 60
+"""Box plots per page: more groups go on further pages (``OUT_box_2.png``, ...), since a box
+per group across hundreds of groups would be unreadable on one."""
 
 SUMMARY_FIGURES = ("offset_mean_m", "offset_std_m", "offset_p50_m", "offset_p95_m", "offset_max_m",
                    "flight_time_s", "saturation_fraction")
@@ -168,13 +169,15 @@ def plot_boxes(groups: Sequence[GroupSummary], path: str | os.PathLike[str], tit
 
 def write_summary(csv_out: str | os.PathLike[str], groups: Sequence[GroupSummary], title: str = "") -> list[Path]:
     """``OUT_summary.csv``, ``OUT_summary.md`` and ``OUT_box.png`` beside the rows ``OUT.csv``
-    (no box plots for more than :data:`MAX_BOX_GROUPS` groups)."""
+    (and ``OUT_box_2.png``, ... past :data:`MAX_BOX_GROUPS` groups a page)."""
     base = Path(csv_out)
     stem = base.with_suffix("")
-    paths = [Path(f"{stem}_summary.csv"), Path(f"{stem}_summary.md"), Path(f"{stem}_box.png")]
+    paths = [Path(f"{stem}_summary.csv"), Path(f"{stem}_summary.md")]
     _write_csv(paths[0], groups)
     paths[1].write_text(markdown(groups) + "\n", encoding="utf-8")
-    if len(groups) > MAX_BOX_GROUPS:
-        return paths[:2]
-    plot_boxes(groups, paths[2], title)
+    pages = [groups[k:k + MAX_BOX_GROUPS] for k in range(0, len(groups), MAX_BOX_GROUPS)] or [groups]
+    for number, page in enumerate(pages, start=1):
+        path = Path(f"{stem}_box.png" if number == 1 else f"{stem}_box_{number}.png")
+        plot_boxes(page, path, title if len(pages) == 1 else f"{title} (page {number} of {len(pages)})")
+        paths.append(path)
     return paths

@@ -503,3 +503,15 @@ def test_a_bad_pivot_is_one_sentence_before_any_flight(capsys, tmp_path, hop, pi
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and err[-1].startswith("hexsim: error: --pivot") and words in err[-1]
     assert not out.exists()
+
+
+def test_box_plots_go_sixty_groups_to_a_page(tmp_path):
+    from sim import sweep_summary
+
+    rows = [{"controller": f"c{k}", "mission": "a.plan", "outcome": "completed", "offset_max_m": str(0.01 * k + 0.01),
+             "offset_mean_m": "0.005"} for k in range(130)]
+    groups = sweep_summary.summarize(rows, ["mission", "controller"])
+    paths = sweep_summary.write_summary(tmp_path / "rows.csv", groups, "130 groups")
+    pages = [p for p in paths if p.suffix == ".png"]
+    assert [p.name for p in pages] == ["rows_box.png", "rows_box_2.png", "rows_box_3.png"]
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pages)
