@@ -165,15 +165,8 @@ def pack_controls(mav, time_us: int, thrusts_n: Sequence[float], airframe: Airfr
     if not signing.sign_outgoing:
         signing = None
     if flying:  # controls[6..15] zero and mode ARMED: packed once (_FLYING)
-        # normalized_controls, written out (every control step).
-        k = airframe.thrust_max_n
-        lo = airframe.thrust_min_n / k
-        controls = []
-        for t in thrusts_n:
-            c = t / k
-            controls.append(c if lo <= c <= 1.0 else (1.0 if c > 1.0 else lo if c < lo else 0.0))
-        data = _FLYING.pack(mav.seq, mav.srcSystem, mav.srcComponent, time_us, _LOCKSTEP, *controls,
-                            signing=signing)
+        data = _FLYING.pack(mav.seq, mav.srcSystem, mav.srcComponent, time_us, _LOCKSTEP,
+                            *normalized_controls(thrusts_n, airframe), signing=signing)
     else:
         data = CONTROLS_LAYOUT.pack(mav.seq, mav.srcSystem, mav.srcComponent, time_us, _LOCKSTEP,
                                     *_ZERO_CONTROLS, 0, signing=signing)

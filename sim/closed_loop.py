@@ -33,7 +33,7 @@ from hexlink.params import Params
 from hexlink.sensor_spec import load_sensor_spec
 from hexlink.state import VehicleState
 from sim import planar_hex
-from sim.failure_watch import FailureWatch, on_ground, touches_down
+from sim.failure_watch import FailureWatch, touches_down
 from sim.flight_judge import (
     NEGATIVE_THRUST_TOLERANCE_N,
     FlightJudge,
@@ -147,9 +147,7 @@ def _fly(
             controller = land_controller(state, land_plan_pending)
             memory = plan_memory(controller, state, memory)
             land_plan_pending, landing = None, True
-            judge.begin_landing(truth)
-            if on_ground(truth.position_ned_m[2]):
-                judge.end_landing(land_cause)
+            judge.begin_landing(truth, land_cause)
         disturbance = noise.sample() if noise is not None else None
         thrusts, memory, info = controller.step(state, memory, disturbance)
         touchdown, info = touchdown_info(touchdown, controller.route, info, state, thrusts, hover_n)

@@ -33,7 +33,7 @@ from hexlink.control.route import Route
 from hexlink.geometry import quat_to_euler
 from hexlink.metrics import OffsetSummary, polyline_distance, summarize_offsets
 from hexlink.state import VehicleState
-from sim.failure_watch import FailureFigures
+from sim.failure_watch import FailureFigures, on_ground
 from sim.rotors import MotorFailure
 from sim.segments import SegmentMetrics, segment_bounds, segment_metrics
 from sim.wind import CALM, Wind
@@ -286,10 +286,11 @@ class FlightJudge:
             self._progress(t, self._reached(info.target_index, False), self.total)
         return self.finished
 
-    def begin_landing(self, state: VehicleState) -> None:
-        """A failsafe landing starts at ``state`` (a rotor failure): the mission's figures
+    def begin_landing(self, state: VehicleState, cause: str = "a rotor failure") -> None:
+        """A failsafe landing after ``cause`` starts at ``state``: the mission's figures
         (offset, flight time) stop here, and the run goes on until touchdown
-        (:meth:`end_landing`) with time for the descent."""
+        (:meth:`end_landing`) with time for the descent; one that begins on the ground (a
+        false alarm while the vehicle stands at its start) has ended already."""
         if self.finished:
             return
         self.done_t = state.time_s
@@ -298,6 +299,8 @@ class FlightJudge:
         self.stuck_after_s = math.inf
         self.reason = f"the failsafe landing did not end within {descent_s + 30.0:.0f} s"
         self._landing = True
+        if on_ground(state.position_ned_m[2]):
+            self.end_landing(cause)
 
     def end_landing(self, cause: str = "a rotor failure") -> None:
         """Touchdown of a failsafe landing after ``cause``."""

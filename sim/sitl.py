@@ -67,7 +67,7 @@ from hexlink.state import VehicleState
 from hexlink.tlog import TlogWriter
 from hexlink.vehicle import DEFAULT_HOME
 from sim.closed_loop import RunConfig, RunResult
-from sim.failure_watch import on_ground, touches_down
+from sim.failure_watch import touches_down
 from sim.flight_judge import FlightJudge
 from sim.rotor_options import plant_argv_of
 from sim.rotors import MotorFailure, failure_step, with_time_constant
@@ -307,9 +307,7 @@ class _MissionRun:
         if (not f.finished and not f.landing and f.judge is not None and record.plan.kind == PlanKind.LAND):
             # The mission's figures stop here; the run goes on until touchdown.
             f.landing = True
-            f.judge.begin_landing(record.truth or record.state)
-            if on_ground((record.truth or record.state).position_ned_m[2]):
-                f.judge.end_landing("a failsafe switched the vehicle to LAND")
+            f.judge.begin_landing(record.truth or record.state, "a failsafe switched the vehicle to LAND")
         if f.finished or record.info is None or record.plan.kind != PlanKind.MISSION:
             return
         if f.judge is None:
