@@ -32,7 +32,7 @@ from hexlink.navigation import land_plan
 from hexlink.params import Params
 from hexlink.sensor_spec import load_sensor_spec
 from hexlink.state import VehicleState
-from sim import planar_hex
+from sim import omni_hex, planar_hex
 from sim.failure_watch import FailureWatch, touches_down
 from sim.flight_judge import (
     NEGATIVE_THRUST_TOLERANCE_N,
@@ -294,7 +294,13 @@ def fly_omni(
         else OmniController.from_waypoints(controller_name, model, waypoints,
                                            control_period_s=1.0 / config.control_rate_hz, timed_s=timed_s)
     )
-    judge = FlightJudge(controller.route, len(waypoints), config, omni=True, timed_s=controller.timed_s,
+    judged = controller.route
+    if navigation is not None:
+        # As for the planar loops (fly_planar) and as the companion builds it: the route
+        # starts where the filter believes the vehicle stands; the judge's where it stands.
+        judged = build_route(omni_hex.to_vehicle_state(0.0, plant.x).position_ned_m, waypoints)
+        controller = replace(controller, route=build_route(navigation.position_ned_m, waypoints))
+    judge = FlightJudge(judged, len(waypoints), config, omni=True, timed_s=controller.timed_s,
                         attitude_tolerance_rad=getattr(controller, "attitude_tolerance_rad", DEFAULT_ATTITUDE_TOLERANCE_RAD),
                         progress=progress, start_time_s=plant.steps / config.physics_rate_hz)
 

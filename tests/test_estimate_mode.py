@@ -213,6 +213,50 @@ def test_a_take_off_point_a_gps_error_away_is_where_the_vehicle_stands():
     assert build_route((1.3, -0.4, -3.0), [Waypoint((0.0, 0.0, 0.0)), up]).vertices[1] == (0.0, 0.0, 0.0)  # flying
     home = (0.0, 0.0, 0.0)
     assert build_route(home, [Waypoint((0.0, 0.0, -0.0)), up]).vertices[1] == (0.0, 0.0, -0.0)  # unchanged
+    # The take-off point is arrived at wherever the estimate wanders meanwhile; a leg, a
+    # landing or a start in the air is arrived at by the radius.
+    from hexlink.control.arrival import inside_radius
+
+    assert route.take_off and build_route(home, [Waypoint(home), up]).take_off
+    assert inside_radius(route, 1, 3.0, 2.0, 0.0)
+    for other in (build_route(believed, [Waypoint((8.0, 0.0, 0.0)), up]),
+                  build_route(believed, [Waypoint((0.0, 0.0, 0.0), landing=True), up]),
+                  build_route((1.3, -0.4, -3.0), [Waypoint((0.0, 0.0, 0.0)), up])):
+        assert not other.take_off and not inside_radius(other, 1, 3.0, 2.0, 0.0)
+
+
+@pytest.mark.parametrize("controller", ["geometric", "lyapunov-di"])
+def test_the_omni_takes_off_from_a_ground_waypoint_its_estimate_puts_a_gps_error_away(controller):
+    """climb_descent starts with a waypoint on the ground at home. Sensor seed 1's estimate
+    put the vehicle outside its acceptance radius there; flown in-process the controller's
+    route started at the true home, so the vehicle pushed along the ground towards it and sat
+    there for 58 s (geometric; lyapunov-di did not finish). It now starts from the take-off
+    point, where the vehicle stands, as the companion builds it: the flight takes about as
+    long as on the truth."""
+    from hexlink.airframe import OmniHexParams
+    from sim.closed_loop import fly_omni
+
+    waypoints = mission_to_waypoints(load_mission(MISSIONS / "climb_descent.plan"))
+    truth = fly_omni(waypoints, controller, OmniHexParams())
+    estimated = fly_omni(waypoints, controller, OmniHexParams(), RunConfig(state_source="estimate", sensor_seed=1))
+    assert truth.status.value == estimated.status.value == "completed"
+    assert estimated.flight_time_s < 1.15 * truth.flight_time_s
+
+
+def test_the_omni_pair_on_its_filter_flies_the_in_process_flight():
+    """The companion builds the omni's route from its estimate at the start, as the
+    in-process runner now does: the lockstep pair and the runner fly the same flight."""
+    from hexlink.airframe import OmniHexParams
+    from sim.closed_loop import fly_omni
+
+    mission = load_mission(MISSIONS / "climb_descent.plan")
+    options = SitlOptions(lockstep=True, gcs_port=free_udp_port(), state_source="estimate", sensor_seed=1)
+    run = fly_sitl(mission, OmniHexParams(), "omni-hex", "geometric", options).result
+    in_process = fly_omni(mission_to_waypoints(mission), "geometric", OmniHexParams(),
+                          RunConfig(state_source="estimate", sensor_seed=1))
+    assert run.status.value == in_process.status.value == "completed"
+    assert run.flight_time_s == pytest.approx(in_process.flight_time_s, abs=0.02)
+    assert run.offset.max == pytest.approx(in_process.offset.max, abs=0.01)
 
 
 def _test2():

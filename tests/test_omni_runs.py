@@ -443,3 +443,15 @@ def test_a_stiffer_vertical_gain_set_as_parameters_climbs_faster():
         outside = np.flatnonzero(np.abs(down + 5.0) > 0.02 * 5.0)
         settle[name] = t[outside[-1] + 1]
     assert settle["stiff"] == pytest.approx(settle["default"] / 2.0, rel=0.1)
+
+
+def test_a_first_waypoint_on_the_ground_asking_another_heading_is_turned_to_in_the_air():
+    """The ground holds a landed vehicle (no sliding, no spinning), so a take-off point whose
+    heading differs from the vehicle's would hold it there for ever; it is arrived at at once
+    (Route.take_off), and its heading, carried by the next waypoint, is turned to in the air."""
+    waypoints = [Waypoint((0.0, 0.0, 0.0), yaw_rad=math.radians(90.0)), Waypoint((0.0, 0.0, -5.0))]
+    result = fly_omni(waypoints, "lyapunov", PARAMS, RunConfig(max_time_s=40.0))
+    assert result.status is RunStatus.COMPLETED, result.reason
+    final_yaw = quat_to_euler(tuple(result.end_plant_state[6:10]))[2]
+    assert math.degrees(final_yaw) == pytest.approx(90.0, abs=2.0)
+    assert -result.end_plant_state[2] == pytest.approx(5.0, abs=0.5)

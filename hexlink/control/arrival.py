@@ -50,7 +50,10 @@ NOT_HOLDING: Final = -1.0  # hold_until_s when no hold has started (any negative
 
 def inside_radius(route: Route, index: int, pn: float, pe: float, pd: float) -> bool:
     """Whether NED position (pn, pe, pd), m, is inside vertex ``index``'s acceptance radius
-    (on the sphere counts as inside)."""
+    (on the sphere counts as inside); always at the take-off point (``Route.take_off``:
+    where the vehicle stands, whatever its estimate says)."""
+    if index == 1 and route.take_off:
+        return True
     b = route.vertices[index]
     dn, de, dd = pn - b[0], pe - b[1], pd - b[2]
     radius = route.radius_m[index]

@@ -302,8 +302,8 @@ class OmniController:
         p = state.position_ned_m
         if not inside_radius(self.route, index, p[0], p[1], p[2]):
             return False
-        if memory.fault.response is not None:
-            return True
+        if memory.fault.response is not None or (index == 1 and self.route.take_off):
+            return True  # the take-off point: its heading is turned to in the air, not on the ground
         return _angle(state.quaternion, memory.goal_quaternions[index]) <= self.attitude_tolerance_rad
 
     def _sequence(self, state: VehicleState, memory: OmniMemory) -> tuple[int, float, bool]:

@@ -27,7 +27,10 @@ class Route:
 
     ``yaw_rad[i]`` None keeps the heading in force; ``radius_m[i]`` is the acceptance
     radius; ``hold_s[i]`` the time to wait at the vertex; ``speed_mps[i]`` the cruise speed
-    on the leg that ends at vertex i (None: the loop's default).
+    on the leg that ends at vertex i (None: the loop's default). ``take_off`` True: vertex 1
+    is the take-off point, where the vehicle stands on the ground at the start
+    (:func:`build_route`), and every loop's arrival test passes it at once
+    (:func:`hexlink.control.arrival.inside_radius`).
     """
 
     vertices: tuple[Vec3, ...]
@@ -38,6 +41,7 @@ class Route:
     seq: tuple[int, ...]
     yaw_goal_rad: tuple[float | None, ...] = ()  # heading in force at each vertex
     legs: tuple[Leg, ...] = ()  # the leg ending at each vertex
+    take_off: bool = False  # vertex 1 is the take-off point (the docstring)
 
     def __post_init__(self) -> None:
         goals: list[float | None] = []
@@ -84,23 +88,33 @@ def build_route(
     horizontally) is the take-off point, which is where the vehicle stands: the route
     starts there rather than sending a landed vehicle across the ground to it. A vehicle
     flying on an estimate believes it stands up to the GPS's error away from the mission's
-    home (PX4 sets home where the estimate is at arming for the same reason)."""
+    home (PX4 sets home where the estimate is at arming for the same reason).
+
+    The take-off point is arrived at once (``Route.take_off``): a landed vehicle cannot move
+    along the ground to a point its estimate puts it a GPS error from, nor turn on the spot
+    to a heading the waypoint asks for (the plants' ground holds it, as friction holds a
+    real one); it leaves it by climbing to the next waypoint. A start exactly on the first
+    waypoint is the same case, so flown on the truth nothing changes but the flag."""
     vertices = [_vec3(start_ned_m)]
     yaw: list[float | None] = [None]
     radius = [default_radius_m]
     hold = [0.0]
     speed: list[float | None] = [None]
     seq = [-1]
+    take_off = False
     for i, wp in enumerate(waypoints):
         position = _vec3(wp.position_ned_m)
-        take_off = i == 0 and not wp.landing and _take_off_point(vertices[0], position)
-        vertices.append(vertices[0] if take_off else position)
+        if i == 0 and not wp.landing and _take_off_point(vertices[0], position):
+            take_off = True
+            position = vertices[0]
+        vertices.append(position)
         yaw.append(wp.yaw_rad)
         radius.append(wp.acceptance_radius_m or default_radius_m)
         hold.append(wp.hold_s)
         speed.append(wp.speed_mps)
         seq.append(wp.seq)
-    return Route(tuple(vertices), tuple(yaw), tuple(radius), tuple(hold), tuple(speed), tuple(seq))
+    return Route(tuple(vertices), tuple(yaw), tuple(radius), tuple(hold), tuple(speed), tuple(seq),
+                 take_off=take_off)
 
 
 GROUND_START_HEIGHT_M = 0.5
@@ -111,9 +125,9 @@ waypoint to be taken as the take-off point: beyond a GPS's error, short of a mis
 
 
 def _take_off_point(start: Vec3, first: Vec3) -> bool:
-    """``first`` is the take-off point at ``start`` (:func:`build_route`); False when they are
-    the same point already (the route is then unchanged to the bit)."""
-    if start == first or start[2] < -GROUND_START_HEIGHT_M or first[2] < -GROUND_START_HEIGHT_M:
+    """``first`` is the take-off point at ``start`` (:func:`build_route`), the same point
+    included."""
+    if start[2] < -GROUND_START_HEIGHT_M or first[2] < -GROUND_START_HEIGHT_M:
         return False
     dn, de = first[0] - start[0], first[1] - start[1]
     return dn * dn + de * de <= GROUND_START_RADIUS_M * GROUND_START_RADIUS_M
