@@ -128,20 +128,38 @@ def test_a_false_alarm_lands_and_the_run_ends_at_touchdown():
     run = fly_omni(list(waypoints), "geometric", OMNI, RunConfig(wind=wind))
     assert run.status is RunStatus.LANDED, run.reason
     assert run.reason.startswith("landed after a false alarm (rotor ") and run.motor_failures == ()
-    assert run.end_plant_state is not None and run.end_plant_state[2] == 0.0  # on the ground (omni x: n, e, d, ...)
+    # On the ground (omni x: n, e, d, ...), to the millimetre the state a period after touchdown lifts.
+    assert run.end_plant_state is not None and abs(run.end_plant_state[2]) < 0.005
 
 
 def test_a_false_alarm_on_the_ground_has_landed_already():
-    # Found by the comparison sweep: the omni on its filter, standing at climb_descent's
-    # start on the ground, believes itself 0.4 m up and about 1 m aside (baro and GPS
-    # error), pushes into the ground to reach its first waypoint, and the ground's reaction
-    # reads as a lost rotor 6 (issue 13's open ground-start case). The landing that starts
-    # on the ground has ended; before, the run waited for a touchdown that never came.
-    config = RunConfig(state_source="estimate", sensor_seed=582579117)
-    waypoints = load_waypoints(str(MISSIONS / "climb_descent.plan"), "omni-hex", attitude_items=True, minimum=1)
-    run = fly_omni(list(waypoints), "lyapunov-di", OMNI, config)
-    assert run.status is RunStatus.LANDED and "false alarm" in run.reason, run.reason
-    assert run.sim_time_s < 10.0
+    # Found by the comparison sweep: the omni on its filter, standing at its start, pushed
+    # into the ground towards a first waypoint its estimate put a metre away, and the
+    # ground's reaction read as a lost rotor; the run then waited for a touchdown that never
+    # came. The take-off point (Route.take_off) no longer sends it there, so the judge's rule
+    # is tested on its own: a failsafe landing that begins on the ground has ended, one that
+    # begins in the air has not.
+    from hexlink.control.route import build_route
+    from hexlink.state import VehicleState
+    from sim.flight_judge import FlightJudge
+
+    def state(down_m):
+        return VehicleState(3.0, (0.0, 0.0, down_m), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+    route = build_route((0.0, 0.0, 0.0), [Waypoint((0.0, 0.0, 0.0)), Waypoint((0.0, 0.0, -5.0))])
+    cause = "a false alarm (rotor 6 reported failed, none had)"
+    for down_m, ended in ((0.0, True), (-4.0, False)):
+        judge = FlightJudge(route, 2, RunConfig(), omni=True)
+        assert not judge.on_state(state(down_m))
+        judge.begin_landing(state(down_m), cause)
+        assert judge.finished is ended
+    result = judge.result(0.0)  # the one in the air: still landing, not yet a verdict
+    assert result.status is not RunStatus.LANDED
+    judge = FlightJudge(route, 2, RunConfig(), omni=True)
+    judge.on_state(state(0.0))
+    judge.begin_landing(state(0.0), cause)
+    assert judge.result(0.0).status is RunStatus.LANDED
+    assert judge.result(0.0).reason == f"landed after {cause}"
 
 
 def test_the_vehicle_says_what_happened_and_switches_to_land():

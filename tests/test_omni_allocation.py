@@ -87,6 +87,29 @@ def test_allocation_reproduces_the_wrench_when_it_fits():
         assert a.rotor_speeds_radps == pytest.approx(speeds)
 
 
+def test_saturation_keeps_the_weight_carried_and_scales_the_rest():
+    """With the weight's support to keep, a wrench past the limits delivers that force whole
+    plus the largest fitting share of the rest, every thrust inside the limits; a wrench that
+    fits is allocated exactly as without; a kept force that cannot fit on its own falls back
+    to scaling the whole wrench."""
+    weight = (0.0, 0.0, -PARAMS.mass_kg * PARAMS.gravity_mps2)  # level: FRD up is -z
+    force, torque = (60.0, -24.0, -11.0), (0.6, -0.2, 0.9)
+    a = allocate(force, torque, PARAMS, weight)
+    assert a.saturated and 0.0 < a.scale < 1.0
+    assert all(PARAMS.thrust_min_n - 1e-12 <= th <= PARAMS.thrust_max_n + 1e-12 for th in a.thrusts_n)
+    assert max(abs(th) for th in a.thrusts_n) == pytest.approx(PARAMS.thrust_max_n, abs=1e-12)
+    f, t = wrench_from_thrusts(a.thrusts_n, PARAMS)
+    rest = np.array([*force, *torque]) - np.array([*weight, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose([*f, *t], np.array([*weight, 0.0, 0.0, 0.0]) + a.scale * rest, atol=1e-12)
+    uniform = allocate(force, torque, PARAMS)
+    lift = -np.array(wrench_from_thrusts(uniform.thrusts_n, PARAMS)[0])[2]
+    assert lift < 0.5 * -weight[2]  # the whole wrench scaled drops most of the weight's share
+    fits = allocate((1.0, -0.5, -8.0), (0.01, 0.0, 0.02), PARAMS, weight)
+    assert fits == allocate((1.0, -0.5, -8.0), (0.01, 0.0, 0.02), PARAMS)
+    too_heavy = (0.0, 0.0, -20.0 * PARAMS.thrust_max_n)
+    assert allocate(force, torque, PARAMS, too_heavy) == uniform
+
+
 def test_saturation_keeps_the_wrench_direction_and_reports_scale():
     force, torque = (9.0, -4.0, -11.0), (0.6, -0.2, 0.9)
     a = allocate(force, torque, PARAMS)

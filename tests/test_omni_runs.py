@@ -455,3 +455,19 @@ def test_a_first_waypoint_on_the_ground_asking_another_heading_is_turned_to_in_t
     final_yaw = quat_to_euler(tuple(result.end_plant_state[6:10]))[2]
     assert math.degrees(final_yaw) == pytest.approx(90.0, abs=2.0)
     assert -result.end_plant_state[2] == pytest.approx(5.0, abs=0.5)
+
+
+@pytest.mark.parametrize("controller", ["lyapunov", "lyapunov-di", "geometric"])
+def test_a_long_step_to_a_landing_keeps_the_weight_carried_and_flies_the_leg(controller):
+    """Paper test 4 ends with a 143 m step 20 m down to a landing at home. Scaling the whole
+    wrench at the thrust limits scaled the weight's support too: the vehicle sank as it
+    accelerated (lyapunov-di into the ground 76 m short, stuck there; the others 5 m off the
+    leg). With the weight kept (omni_allocation), every step flies its straight leg."""
+    from hexlink.mission.files import load_mission
+    from hexlink.navigation import mission_to_waypoints
+
+    missions = Path(__file__).resolve().parent.parent / "missions"
+    waypoints = mission_to_waypoints(load_mission(missions / "seed000_test4.plan"))
+    result = fly_omni(waypoints, controller, PARAMS)
+    assert result.status is RunStatus.COMPLETED, result.reason
+    assert result.offset.max < 1.0

@@ -93,7 +93,15 @@ from hexlink.control.omni_fault_guidance import (
 )
 from hexlink.control.route import Route, build_route
 from hexlink.flight_plan import Waypoint
-from hexlink.geometry import Quat, Vec3, euler_to_quat, quat_multiply, quat_rotate, quat_to_euler
+from hexlink.geometry import (
+    Quat,
+    Vec3,
+    euler_to_quat,
+    quat_conjugate,
+    quat_multiply,
+    quat_rotate,
+    quat_to_euler,
+)
 from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 
@@ -367,7 +375,7 @@ class OmniController:
         """One control period: signed thrusts (N) for rotors 1..6, the new memory, diagnostics.
 
         The law (eq. 29, or the geometric baseline) gives the body wrench for the current pose
-        command; eq. 9 (with the allocation's uniform scaling at the thrust limits) turns it
+        command; eq. 9 (at the thrust limits the weight kept, the rest scaled: omni_allocation) turns it
         into rotor thrusts.
         ``disturbance`` exists for the shape shared with the planar controller; seed 000's
         command noise has no meaning here, so it must be None.
@@ -390,18 +398,24 @@ class OmniController:
             command, memory = self._five_rotor_command(state, memory, command, response.fault.rotor)
         force, torque, memory = self._wrench(state, memory, command, response is not None)
         if response is None:
-            allocation = allocate(force, torque, self.model)
+            # At the thrust limits the weight stays carried and the rest is scaled (omni_allocation).
+            weight = self.model.mass_kg * self.model.gravity_mps2
+            allocation = allocate(force, torque, self.model, quat_rotate(quat_conjugate(state.quaternion),
+                                                                         (0.0, 0.0, -weight)))
             thrusts, scale = list(allocation.thrusts_n), allocation.scale
+            given = scale < 1.0
         else:
             # Five rotors: every torque, the force in the intact pairs' plane (omni_fault).
             thrusts, scale = allocate_five(force, torque, response.fault.rotor, self.model), 1.0
-            if self.name == "lyapunov-di":
-                # The observer is told the wrench five rotors give, not the one asked for: the
-                # force off the plane is not a disturbance to estimate (it would swing the
-                # force, and the attitude that must hold it, at the observer's bandwidth).
-                given_force, given_torque = wrench_of_thrusts(thrusts, self.model)
-                memory = memory._replace(observer=memory.observer._replace(force_body_n=given_force,
-                                                                           torque_body_nm=given_torque))
+            given = True
+        if given and self.name == "lyapunov-di":
+            # The observer is told the wrench the rotors give, not the one asked for (anti-
+            # windup): a shortfall at the thrust limits, or the force off the plane five
+            # rotors push in, is not a disturbance to estimate. Told it is, the observer asks
+            # for more each step and the allocation scales harder.
+            given_force, given_torque = wrench_of_thrusts(thrusts, self.model)
+            memory = memory._replace(observer=memory.observer._replace(force_body_n=given_force,
+                                                                       torque_body_nm=given_torque))
         fault, announce = supervise(self.model, self._detector, memory.fault, state, thrusts)
         memory = memory._replace(fault=fault)
         info = OmniStepInfo(command, force, torque, scale, index, done,

@@ -10,10 +10,15 @@ pure-Python 6x6 multiply (this runs at 250 Hz next to the controller).
 The rotors are reversible (seed 001 erratum 4, docs/errata.md): a negative thrust is a negative
 rotor speed, ``w = sign(f) sqrt(|f| / k_f)``, where eq. 9 writes ``sqrt(f / k_f)``.
 
-Saturation: when a thrust would leave ``[thrust_min_n, thrust_max_n]``, the whole wrench is
+Saturation: when a thrust would leave ``[thrust_min_n, thrust_max_n]``, the wrench is
 scaled by the largest factor that brings every thrust inside. Thrusts are linear in the
 wrench, so the wrench direction (force and torque together) is kept and only its size
-shrinks; :attr:`Allocation.scale` reports the factor.
+shrinks; :attr:`Allocation.scale` reports the factor. Given the force that holds the
+vehicle's weight (``keep_force_body_n``), only the rest of the wrench is scaled and the
+weight stays carried, as PX4's multicopter position control gives the vertical thrust
+priority and the horizontal what is left (``PositionControl``, MPC_THR_XY_MARG): scaling
+the whole wrench at the limits of a long horizontal step scales the weight's share too,
+and the vehicle sinks while it accelerates (paper test 4's 143 m last step: 8 m/s down).
 """
 
 from __future__ import annotations
@@ -114,7 +119,8 @@ def thrust_to_rotor_speed(thrust_n: float, thrust_coeff: float) -> float:
 
 
 def allocate(
-    force_body_n: Sequence[float], torque_body_nm: Sequence[float], params: OmniHexParams
+    force_body_n: Sequence[float], torque_body_nm: Sequence[float], params: OmniHexParams,
+    keep_force_body_n: Sequence[float] | None = None,
 ) -> Allocation:
     """Rotor thrusts for an FRD body wrench (eq. 9), scaled to fit the thrust limits.
 
@@ -123,27 +129,47 @@ def allocate(
     force_body_n : (3,) force in N, FRD
     torque_body_nm : (3,) torque in N m, FRD
     params : OmniHexParams (arm, k_tau / k_f, k_f, thrust limits; needs min <= 0 <= max)
+    keep_force_body_n : (3,) force in N, FRD, kept whole under saturation (the weight's
+        support, module docstring); None, or a force that does not fit on its own: the
+        whole wrench is scaled
 
     Returns
     -------
     Allocation. Under saturation every thrust is multiplied by the same ``scale`` < 1, the
-    largest that fits, so the delivered wrench is ``scale`` times the requested one.
+    largest that fits, so the delivered wrench is ``scale`` times the requested one; with
+    ``keep_force_body_n`` it is the kept force plus ``scale`` times the rest.
     """
     inv = gamma_frd_inverse(params.arm_m, params.torque_coeff / params.thrust_coeff)
-    w0, w1, w2 = force_body_n
-    w3, w4, w5 = torque_body_nm
-    thrusts = [
-        r[0] * w0 + r[1] * w1 + r[2] * w2 + r[3] * w3 + r[4] * w4 + r[5] * w5 for r in inv
-    ]
+    thrusts = _thrusts(inv, force_body_n, torque_body_nm)
     hi, lo = params.thrust_max_n, params.thrust_min_n
-    scale = 1.0
-    for f in thrusts:
-        if f > hi:
-            scale = min(scale, hi / f)
-        elif f < lo:
-            scale = min(scale, lo / f)
+    scale = _fitting_scale([0.0] * len(thrusts), thrusts, lo, hi)
     if scale < 1.0:
-        thrusts = [f * scale for f in thrusts]
+        kept = None if keep_force_body_n is None else _thrusts(inv, keep_force_body_n, (0.0, 0.0, 0.0))
+        if kept is not None and all(lo <= k <= hi for k in kept):
+            rest = [f - k for f, k in zip(thrusts, kept)]
+            scale = _fitting_scale(kept, rest, lo, hi)
+            thrusts = [k + scale * r for k, r in zip(kept, rest)]
+        else:
+            thrusts = [f * scale for f in thrusts]
     kf = params.thrust_coeff
     speeds = tuple(math.copysign(math.sqrt(abs(f) / kf), f) for f in thrusts)
     return Allocation(tuple(thrusts), speeds, scale, scale < 1.0)
+
+
+def _thrusts(inv: Matrix, force: Sequence[float], torque: Sequence[float]) -> list[float]:
+    """Eq. 9: the six thrusts (N) of a body wrench, by the inverse ``inv``."""
+    w0, w1, w2 = force[0], force[1], force[2]
+    w3, w4, w5 = torque[0], torque[1], torque[2]
+    return [r[0] * w0 + r[1] * w1 + r[2] * w2 + r[3] * w3 + r[4] * w4 + r[5] * w5 for r in inv]
+
+
+def _fitting_scale(base: Sequence[float], extra: Sequence[float], lo: float, hi: float) -> float:
+    """The largest s in [0, 1] with every ``base + s extra`` inside [lo, hi] (each base inside)."""
+    scale = 1.0
+    for b, e in zip(base, extra):
+        f = b + e
+        if f > hi:
+            scale = min(scale, (hi - b) / e)
+        elif f < lo:
+            scale = min(scale, (lo - b) / e)
+    return scale
