@@ -30,6 +30,7 @@ from pathlib import Path
 
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
+from setuptools.command.build_py import build_py
 from setuptools.errors import CCompilerError, CompileError, ExecError, LinkError, PlatformError
 
 # The pure control laws and what they call at 250 Hz, and the plants' physics.
@@ -195,5 +196,25 @@ class _BuildExt(build_ext):
             wheel.root_is_pure = True
 
 
+class _BuildPy(build_py):
+    """build_py that also copies the bundled missions (``missions/*.plan``, ``*.waypoints``
+    and ``missions/random/``) into the built ``sim`` package as ``sim/missions/``: an
+    installed hexlink has no checkout beside it, and ``hexsim failures`` and the paper and
+    turbulence tables fly them (:mod:`sim.bundled_missions`). An editable install reads the
+    checkout's own."""
+
+    def run(self) -> None:
+        super().run()
+        if self.editable_mode:
+            return
+        source = Path(__file__).resolve().parent / "missions"
+        target = Path(self.build_lib) / "sim" / "missions"
+        files = [p for pattern in ("*.plan", "*.waypoints", "random/*.plan") for p in sorted(source.glob(pattern))]
+        for path in files:
+            destination = target / path.relative_to(source)
+            destination.parent.mkdir(parents=True, exist_ok=True)
+            self.copy_file(str(path), str(destination))
+
+
 setup(ext_modules=[Extension("hexlink._compiled_by_build_ext", sources=[])],
-      cmdclass={"build_ext": _BuildExt})
+      cmdclass={"build_ext": _BuildExt, "build_py": _BuildPy})

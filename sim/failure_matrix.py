@@ -20,13 +20,13 @@ import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
-from pathlib import Path
 
 from hexlink.airframe import OmniHexParams, load_airframe
 from hexlink.flight_plan import Waypoint
 from hexlink.mission.files import load_mission
 from hexlink.navigation import flown_mission
 from hexlink.params import Params
+from sim.bundled_missions import missions_dir
 from sim.closed_loop import RunConfig, RunResult, fly_omni, fly_planar
 from sim.rotors import MotorFailure
 
@@ -34,14 +34,13 @@ __all__ = ["AIRFRAMES", "add_arguments", "fly_case", "matrix", "run"]
 
 AIRFRAMES = ("planar-hex", "planar-hex-ppnnpn", "omni-hex")
 _CONTROLLER = {"planar-hex": "path", "planar-hex-ppnnpn": "path", "omni-hex": "lyapunov-di"}
-_MISSION = Path(__file__).resolve().parent.parent / "missions" / "seed000_test2.plan"
 _HOLD_S = 20.0
 _HOVER_FAIL_AFTER_S = 5.0
 
 
 def _waypoints(kind: str, hover: bool) -> list[Waypoint]:
     """Test 2 as the vehicle flies it; ``hover``: a 20 s hold at the top of the climb."""
-    waypoints = list(flown_mission(load_mission(_MISSION), Params(airframe_kind=kind).nav_settings(),
+    waypoints = list(flown_mission(load_mission(missions_dir() / "seed000_test2.plan"), Params(airframe_kind=kind).nav_settings(),
                                    attitude_items=False))
     if hover:
         top = next(i for i, wp in enumerate(waypoints) if wp.position_ned_m[2] < -1.0)

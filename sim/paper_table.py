@@ -11,16 +11,14 @@ reports.
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from hexlink.airframe import PlanarHexParams
 from hexlink.mission.files import load_mission
 from hexlink.navigation import flown_mission
 from hexlink.params import Params
+from sim.bundled_missions import missions_dir
 from sim.closed_loop import RunConfig, fly_planar
 from sim.rotors import ideal_rotors
-
-MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 
 # Section 4 of seed 000: (mean, std, max) trajectory offset in metres. Test 2's mean above
 # its max and test 5's std range are the paper's own (docs/errata.md, seed 000 erratum 15).
@@ -34,7 +32,7 @@ PAPER = {
 
 
 def _fly(test: int, controller: str) -> tuple[float, float, float, float]:
-    waypoints = flown_mission(load_mission(MISSIONS / f"seed000_test{test}.plan"),
+    waypoints = flown_mission(load_mission(missions_dir() / f"seed000_test{test}.plan"),
                               Params(airframe_kind="planar-hex").nav_settings(), attitude_items=False)
     seeds = range(10) if test == 5 else [None]
     model = ideal_rotors(PlanarHexParams())  # the paper's rotors: no lag

@@ -13,19 +13,18 @@ from __future__ import annotations
 import argparse
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
 from hexlink.airframe import OmniHexParams, PlanarHexParams
 from hexlink.mission.files import load_mission
 from hexlink.navigation import flown_mission, mission_to_waypoints
 from hexlink.params import Params
+from sim.bundled_missions import missions_dir
 from sim.closed_loop import RunConfig, fly_omni, fly_planar
 from sim.turbulence import dryden
 from sim.wind import CALM, Wind
 
 __all__ = ["CASES", "LEVELS", "fly", "main"]
 
-MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 LEVELS = ("calm", "light", "moderate", "severe")
 CASES = (("planar-hex", "path"), ("planar-hex", "lelkov"), ("omni-hex", "lyapunov"), ("omni-hex", "lyapunov-di"))
 
@@ -36,10 +35,10 @@ def fly(case: tuple[str, str, str, int]) -> tuple[float, float, float, bool, boo
     wind = CALM if level == "calm" else Wind(turbulence=dryden(level, seed=seed))
     config = RunConfig(wind=wind)
     if airframe == "omni-hex":
-        waypoints = mission_to_waypoints(load_mission(MISSIONS / "seed001_mission.plan"))
+        waypoints = mission_to_waypoints(load_mission(missions_dir() / "seed001_mission.plan"))
         result = fly_omni(waypoints, controller, OmniHexParams(), config, timed_s=10.0)
     else:
-        waypoints = flown_mission(load_mission(MISSIONS / "seed000_test2.plan"),
+        waypoints = flown_mission(load_mission(missions_dir() / "seed000_test2.plan"),
                                   Params(airframe_kind="planar-hex").nav_settings(), attitude_items=False)
         result = fly_planar(waypoints, controller, PlanarHexParams(), config)
     # No rotor fails here: a failsafe landing (or a landing not finished in time) is the

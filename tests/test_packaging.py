@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import import_rules
+import pytest
 
 import hexlink
 
@@ -210,3 +211,26 @@ def test_an_undeclared_or_extra_only_import_is_caught(tmp_path):
 def test_a_dependency_nothing_imports_is_caught(tmp_path):
     root = plant(tmp_path, {"hexlink/__init__.py": "import numpy\n", "sim/__init__.py": ""})
     assert unused_dependencies(root, PACKAGES, PYPROJECT) == ["pyyaml", "tomli"]
+
+
+def test_the_bundled_missions_are_found_in_a_checkout_and_when_installed(monkeypatch):
+    """hexsim failures and the paper and turbulence tables fly bundled missions: from the
+    checkout's missions/ in a checkout, from the copy setup.py's build_py puts in the
+    installed sim package otherwise (CI installs hexlink, not editable, so the copy is what
+    this test finds there); neither is one sentence."""
+    import sim
+    import sim.bundled_missions as bundled
+    from hexlink.errors import UserError
+
+    found = bundled.missions_dir()
+    names = sorted(p.name for p in found.glob("*.plan"))
+    assert names == sorted(p.name for p in (ROOT / "missions").glob("*.plan"))
+    assert sorted(p.name for p in (found / "random").glob("*.plan")) == sorted(
+        p.name for p in (ROOT / "missions" / "random").glob("*.plan"))
+    installed = Path(sim.__file__).resolve().parents[1] != ROOT
+    assert (found == Path(sim.__file__).resolve().parent / bundled.PACKAGED_DIR_NAME) is installed
+    monkeypatch.setattr(bundled, "_CHECKOUT", ROOT / "no-such-dir")
+    monkeypatch.setattr(bundled, "_PACKAGED", ROOT / "no-such-dir-either")
+    with pytest.raises(UserError, match="bundled missions are missing") as error:
+        bundled.missions_dir()
+    assert str(error.value).count(". ") == 0
