@@ -270,7 +270,8 @@ def control_step(controller, memory, plan: FlightPlan, state: VehicleState,
     """Run the controller on ``state`` if ``plan`` flies (armed, not idle), else zero thrust
     (N, motors 1..6), with the plan's progress (which waypoints are reached).
 
-    ``touchdown`` and ``hover_n`` (the airframe's hover thrust, N; None: not used): a descent
+    ``touchdown`` and ``hover_n`` (the airframe's hover thrust, N; None: the omni-hex, judged on
+    the resting evidence alone): a descent
     onto the route's last vertex on the ground is arrived at ground contact
     (:func:`hexlink.ground_contact.touchdown_info`, the rule the in-process runner follows
     too); the step returns the contact memory for the next step."""

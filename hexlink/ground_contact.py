@@ -57,7 +57,12 @@ Two users, one rule:
 Pure: explicit inputs (SI units, NED), immutable memory (:class:`ContactMemory`), no clock.
 Only airframes whose rotors all push along the body's z axis have a collective thrust to
 compare with their weight (:func:`hover_thrust_n`: the planar hex); the omni-hex's tilted,
-reversible rotors have none, and for it the rule is off.
+reversible rotors have none. For it the land detector's rule is off, and a descent onto a
+ground waypoint ends on the resting evidence alone (:func:`touchdown_step` with no hover
+thrust: in the ground band, still, for :data:`BAND_TRIGGER_TIME_S`): an omni whose long
+final step to a landing meets the ground short of the waypoint (paper test 4 with a 10 %
+heavier plant: 1.9 m short, the integral not yet built up) is held there by the ground and
+would otherwise wait for ever.
 """
 
 from __future__ import annotations
@@ -197,20 +202,24 @@ def onto_ground_vertex(route: Route, index: int) -> bool:
 
 
 def touchdown_step(memory: ContactMemory, route: Route, target_index: int, state: VehicleState,
-                   thrusts_n: Sequence[float], hover_n: float) -> tuple[ContactMemory, bool]:
+                   thrusts_n: Sequence[float], hover_n: float | None) -> tuple[ContactMemory, bool]:
     """(memory, arrived): whether the controller flying ``route``, its target vertex
     ``target_index``, has arrived on the ground at it after commanding ``thrusts_n`` (N, one
-    per rotor) on ``state`` (module docstring). ``hover_n``: :func:`hover_thrust_n`.
+    per rotor) on ``state`` (module docstring). ``hover_n``: :func:`hover_thrust_n`; None
+    (no collective thrust to judge by): the resting evidence alone.
 
     Arrived once landed by the stages and, if the vertex has a hold, landed for that long.
     Flying to any other vertex, the memory starts again.
     """
     if not onto_ground_vertex(route, target_index):
         return CONTACT_START, False
-    collective = 0.0
-    for thrust in thrusts_n:
-        collective += thrust
-    memory = contact_step(memory, state.time_s, collective / hover_n, state.position_ned_m[2],
+    fraction = math.inf  # never "pushing": resting in the band is the only evidence
+    if hover_n is not None:
+        collective = 0.0
+        for thrust in thrusts_n:
+            collective += thrust
+        fraction = collective / hover_n
+    memory = contact_step(memory, state.time_s, fraction, state.position_ned_m[2],
                           state.velocity_ned_mps, state.body_rates_radps)
     if memory.stage != LANDED:
         return memory, False
@@ -222,10 +231,7 @@ def touchdown_info(memory: ContactMemory, route: Route, info: Any, state: Vehicl
                    thrusts_n: Sequence[float], hover_n: float | None) -> tuple[ContactMemory, Any]:
     """(memory, info) after a controller's step: ``info`` (its step info, a NamedTuple with
     ``target_index`` and ``done``) marked done when :func:`touchdown_step` says it has
-    arrived on the ground; unchanged, with :data:`CONTACT_START`, when ``hover_n`` is None
-    (an airframe the rule is off for)."""
-    if hover_n is None:
-        return CONTACT_START, info
+    arrived on the ground (``hover_n`` None, the omni-hex: on the resting evidence alone)."""
     memory, arrived = touchdown_step(memory, route, info.target_index, state, thrusts_n, hover_n)
     if arrived and not info.done:
         info = info._replace(done=True)

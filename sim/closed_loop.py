@@ -113,8 +113,9 @@ def _fly(
     plan)`` from its state, taking the failure over (:func:`hexlink.controllers.plan_memory`).
     The run then ends at touchdown. With ``navigation`` the controller flies on its estimate
     (sim.onboard_navigation) and the judge on the truth. ``hover_n`` (the controller's model's
-    hover thrust, N; None: not used) ends a descent onto a ground waypoint at ground contact,
-    as the companion's control step does (:mod:`hexlink.ground_contact`)."""
+    hover thrust, N; None: the omni-hex, on the resting evidence alone) ends a descent onto a
+    ground waypoint at ground contact, as the companion's control step does
+    (:mod:`hexlink.ground_contact`)."""
     ratio = config.physics_rate_hz // config.control_rate_hz
     memory = None
     watch = FailureWatch()

@@ -144,6 +144,46 @@ def test_a_last_ground_vertex_is_arrived_at_by_contact_and_its_hold_waited_out()
     assert _arrive(aloft, 2, 2.0) is None  # the last vertex is not on the ground
 
 
+def test_without_a_hover_thrust_only_resting_in_the_band_arrives():
+    """The omni-hex has no collective thrust to judge by (hover None): a last ground vertex is
+    arrived at after resting in the ground band for BAND_TRIGGER_TIME_S, whatever it
+    commands; above the band it never is."""
+    route = build_route((0.0, 0.0, 0.0), [Waypoint((0.0, 0.0, -5.0)), Waypoint((4.0, 0.0, 0.0))])
+    thrusts = [3.0, -2.0, 1.0, 0.5, -1.5, 2.5]
+
+    def arrive(down_m, seconds):
+        memory, t = CONTACT_START, 10.0
+        for _ in range(round(seconds / DT)):
+            memory, arrived = touchdown_step(memory, route, 2, _on_ground_believed_up(t, down_m), thrusts, None)
+            if arrived:
+                return t
+            t += DT
+        return None
+
+    arrived_at = arrive(-0.05, BAND_TRIGGER_TIME_S + 1.0)
+    assert arrived_at is not None and arrived_at == pytest.approx(10.0 + BAND_TRIGGER_TIME_S, abs=0.02)
+    assert arrive(-0.6, 2.0 * BAND_TRIGGER_TIME_S) is None
+
+
+def test_an_omni_landing_short_of_its_waypoint_ends_on_the_ground():
+    """Paper test 4's last step with a 10 % heavier plant: geometric's integral has not built
+    up when its long step to the landing meets the ground 1.9 m short, and the ground holds
+    it there. It used to wait there until the stuck rule ended the run; resting on the ground
+    it has landed."""
+    from pathlib import Path
+
+    from hexlink.mission.files import load_mission
+    from hexlink.navigation import mission_to_waypoints
+    from sim.closed_loop import fly_omni
+
+    mission = load_mission(Path(__file__).resolve().parent.parent / "missions" / "seed000_test4.plan")
+    run = fly_omni(mission_to_waypoints(mission), "geometric", OmniHexParams(),
+                   RunConfig(plant_mass_scale=1.1, plant_inertia_scale=1.2))
+    assert run.status.value == "completed", run.reason
+    assert run.end_plant_state[2] == pytest.approx(0.0, abs=0.01)
+    assert math.hypot(run.end_plant_state[0], run.end_plant_state[1]) > 0.5  # short of it: the ground's rule
+
+
 # -- in-process: a height estimate 0.6 m high -------------------------------------------------
 
 

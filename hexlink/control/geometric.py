@@ -68,6 +68,7 @@ from hexlink.state import VehicleState
 __all__ = [
     "GeometricGains",
     "geometric_wrench",
+    "hold_force_ned",
     "so3_error",
 ]
 
@@ -113,6 +114,15 @@ def so3_error(quaternion: Quat, desired: Quat) -> Vec3:
 
 def _clip(value: float, bound: float) -> float:
     return bound if value > bound else -bound if value < -bound else value
+
+
+def hold_force_ned(integral_m_s: Vec3, model: OmniHexParams, gains: GeometricGains) -> Vec3:
+    """The force (NED, N) :func:`geometric_wrench` asks for with no error and no reference
+    acceleration: the weight's support and the integral's steady force. The allocation keeps
+    it whole at the thrust limits and scales the rest (:mod:`hexlink.control.omni_allocation`)."""
+    m, wn = model.mass_kg, gains.position_natural_frequency_radps
+    ki = m * wn * wn * gains.position_integral_per_s
+    return (-ki * integral_m_s[0], -ki * integral_m_s[1], -ki * integral_m_s[2] - m * model.gravity_mps2)
 
 
 def geometric_wrench(

@@ -64,6 +64,7 @@ __all__ = [
     "LyapunovGains",
     "PoseCommand",
     "attitude_error",
+    "hold_force_ned",
     "lyapunov_di_step",
     "lyapunov_value",
     "lyapunov_wrench",
@@ -153,6 +154,16 @@ def _rotate_inverse(q: Quat, v: Vec3) -> Vec3:
 def _rotate(q: Quat, v: Vec3) -> Vec3:
     """``R(q) v`` for a unit quaternion q."""
     return _rotate_inverse((q[0], -q[1], -q[2], -q[3]), v)
+
+
+def hold_force_ned(accel_disturbance: Vec3, model: OmniHexParams) -> Vec3:
+    """The force (NED, N) eq. 29 asks for with no error and no reference acceleration: the
+    weight's support, less the estimated disturbance d_hat (``lyapunov-di``; zero for
+    ``lyapunov``). The allocation keeps it whole at the thrust limits and scales the rest
+    (:mod:`hexlink.control.omni_allocation`)."""
+    m = model.mass_kg
+    dn, de, dd = accel_disturbance
+    return (-m * dn, -m * de, -m * (dd + model.gravity_mps2))
 
 
 def _wrench(

@@ -73,6 +73,7 @@ from hexlink.control.fault_tolerance import (
 )
 from hexlink.control.fault_tolerance import report as report_failure
 from hexlink.control.geometric import GeometricGains, geometric_wrench
+from hexlink.control.geometric import hold_force_ned as geometric_hold_force_ned
 from hexlink.control.lyapunov import (
     LyapunovDIMemory,
     LyapunovGains,
@@ -80,6 +81,7 @@ from hexlink.control.lyapunov import (
     lyapunov_di_step,
     lyapunov_wrench,
 )
+from hexlink.control.lyapunov import hold_force_ned as lyapunov_hold_force_ned
 from hexlink.control.omni_allocation import allocate
 from hexlink.control.omni_fault import allocate_five, wrench_of_thrusts
 from hexlink.control.omni_fault_guidance import (
@@ -398,10 +400,10 @@ class OmniController:
             command, memory = self._five_rotor_command(state, memory, command, response.fault.rotor)
         force, torque, memory = self._wrench(state, memory, command, response is not None)
         if response is None:
-            # At the thrust limits the weight stays carried and the rest is scaled (omni_allocation).
-            weight = self.model.mass_kg * self.model.gravity_mps2
-            allocation = allocate(force, torque, self.model, quat_rotate(quat_conjugate(state.quaternion),
-                                                                         (0.0, 0.0, -weight)))
+            # At the thrust limits the law's steady force (the weight's support, its integral
+            # or disturbance estimate) is kept and the rest scaled (omni_allocation).
+            keep = quat_rotate(quat_conjugate(state.quaternion), self._hold_force_ned(memory, response is not None))
+            allocation = allocate(force, torque, self.model, keep)
             thrusts, scale = list(allocation.thrusts_n), allocation.scale
             given = scale < 1.0
         else:
@@ -439,6 +441,15 @@ class OmniController:
                                                    self._fault_gains if faulted else self.gains,
                                                    self.control_period_s)
         return force, torque, memory._replace(observer=observer)
+
+    def _hold_force_ned(self, memory: OmniMemory, faulted: bool) -> Vec3:
+        """The law's force at no error (NED, N), from its memory after this step's wrench."""
+        if self.name == "geometric":
+            gains = self._fault_geometric_gains if faulted else self.geometric_gains
+            return geometric_hold_force_ned(memory.integral_m_s, self.model, gains)
+        if self.name == "lyapunov-di":
+            return lyapunov_hold_force_ned(memory.observer.accel_disturbance_ned_mps2, self.model)
+        return lyapunov_hold_force_ned(_ZERO3, self.model)
 
     def _five_rotor_command(self, state: VehicleState, memory: OmniMemory, command: PoseCommand,
                             failed_rotor: int) -> tuple[PoseCommand, OmniMemory]:
