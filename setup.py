@@ -66,6 +66,8 @@ COMPILED_MODULES = [
     "hexlink/control/omni_fault_guidance.py",
     "hexlink/control/controllability.py",
     "hexlink/control/fault_memory.py",
+    "hexlink/control/fault_settings.py",
+    "hexlink/control/rotor_prediction.py",
     "hexlink/control/fault_detection.py",
     "hexlink/control/fault_tolerance.py",
     "hexlink/control/spinning.py",

@@ -86,7 +86,15 @@ from hexlink.control.fault_memory import (
     RotorFault,
     Seven,
 )
+from hexlink.control.fault_settings import DetectorSettings
 from hexlink.control.omni_allocation import gamma_frd_inverse
+from hexlink.control.rotor_prediction import (
+    LagFactors,
+    Six,
+    lag_factors,
+    rotor_speeds,
+    rotors_over_period,
+)
 from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 
@@ -99,87 +107,10 @@ __all__ = [
     "RotorFault",
 ]
 
-Six = tuple[float, float, float, float, float, float]
 Four = tuple[float, float, float, float]
 _ZERO6: Six = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 _ZERO7: Seven = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 _SQRT3_2 = math.sqrt(3.0) / 2.0
-# Lag factors over one period for the nominal, the slow and the fast time constant, four
-# each: (half, end, b1, b2), see _lag_factors.
-LagFactors = tuple[float, float, float, float]
-
-
-@dataclass(frozen=True)
-class DetectorSettings:
-    """The detector's thresholds (the defaults: tests/test_fault_detection.py bounds their
-    delays and false-alarm margins; ``python tests/fault_harness.py`` prints them).
-
-    Attributes
-    ----------
-    drift_fraction : an apparent loss of a rotor's thrust (fraction of its command) that is
-        not evidence: model error that scales with thrust (a mass 10 % off shows as a loss
-        of about 9 % on every loaded rotor; the flights of the tests, every disturbance and
-        mismatch included, never showed more than 11 % over 20 ms, at lift-off)
-    loss_floor_fraction : an apparent loss smaller than this fraction of a hover rotor's
-        thrust (planar m g / 6, omni m g / 2; in newtons, 0.1 N and 0.025 N) is not evidence
-        either, whatever the rotor's thrust: model error that does not scale with it
-    evidence_threshold_s : CUSUM threshold, seconds times the fraction in excess of the drift
-        (a stopped rotor carrying its share: 4 periods, 16 ms at 250 Hz; half-failed: 36 ms)
-    motor_time_constant_factor : the rotors' real time constant is believed to be within
-        this factor of ``motor_time_constant_s`` (2: from half to twice)
-    max_fraction, min_fraction : one period's fit is clipped to this range before it counts
-        (a single bad sample cannot raise an alarm)
-    thrust_sigma_n, moment_sigma_nm : planar weights of the residual's total thrust (N) and
-        moments (N m): the model error each channel is expected to carry
-    max_period_factor : two states further apart than this many control periods are not
-        compared (a gap: the commands in between are unknown)
-    unknown_wind_mps : omni: the wind the companion cannot see but must not take for a lost
-        rotor. Its body drag (the model's coefficients, 1/2 rho C A V^2, half on each rotor of
-        the pair along it) joins the floor: 1.08 N per rotor at 15 m/s (moderate turbulence's
-        gusts, sigma about 3 m/s at 10 m, on a 5 m/s wind; at 10 m/s such gusts were taken
-        for a lost rotor 3 in a vertical descent), where a stopped lifting rotor shows 2.45 N
-        (the five-rotor matrix detects 4-16 ms later than at 10 m/s). The planar airframe's
-        rotors all lift, its drag is along body z and small (0.5 rho C A_z V^2 = 0.42 N at
-        10 m/s over six rotors), so its floor stays.
-    """
-
-    drift_fraction: float = 0.2
-    evidence_threshold_s: float = 0.01
-    loss_floor_fraction: float = 0.01
-    unknown_wind_mps: float = 15.0
-    motor_time_constant_factor: float = 2.0
-    max_fraction: float = 1.5
-    min_fraction: float = -1.0
-    thrust_sigma_n: float = 0.5
-    moment_sigma_nm: float = 0.05
-    max_period_factor: float = 1.5
-
-    def __post_init__(self) -> None:
-        positive = {
-            "evidence_threshold_s": self.evidence_threshold_s,
-            "thrust_sigma_n": self.thrust_sigma_n,
-            "moment_sigma_nm": self.moment_sigma_nm,
-        }
-        for name, value in positive.items():
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be a positive number, not {value!r}")
-        if not (math.isfinite(self.loss_floor_fraction) and self.loss_floor_fraction >= 0.0):
-            raise ValueError(f"loss_floor_fraction must be 0 or more, not {self.loss_floor_fraction!r}")
-        if not (math.isfinite(self.unknown_wind_mps) and self.unknown_wind_mps >= 0.0):
-            raise ValueError(f"unknown_wind_mps must be 0 or more, not {self.unknown_wind_mps!r}")
-        if not (math.isfinite(self.drift_fraction) and 0.0 <= self.drift_fraction < 1.0):
-            raise ValueError(f"drift_fraction must be at least 0 and below 1, not {self.drift_fraction!r}")
-        if not (math.isfinite(self.motor_time_constant_factor) and self.motor_time_constant_factor >= 1.0):
-            raise ValueError(f"motor_time_constant_factor must be 1 or more, not {self.motor_time_constant_factor!r}")
-        if not (math.isfinite(self.min_fraction) and self.min_fraction <= 0.0):
-            raise ValueError(f"min_fraction must be 0 or less, not {self.min_fraction!r}")
-        if not (math.isfinite(self.max_fraction) and self.max_fraction > self.drift_fraction):
-            raise ValueError(f"max_fraction must be above drift_fraction, not {self.max_fraction!r}")
-        if not (math.isfinite(self.max_period_factor) and self.max_period_factor >= 1.0):
-            raise ValueError(f"max_period_factor must be 1 or more, not {self.max_period_factor!r}")
-
-    def __reduce__(self) -> tuple[type, tuple]:
-        return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
 
 
 Model = Union[PlanarHexParams, OmniHexParams]  # noqa: UP007 - a runtime alias on 3.10 too
@@ -316,7 +247,7 @@ class FaultDetector:
             # Nothing is known of the rotors yet: take them as settled on the first command
             # (a vehicle on the ground spins up before it lifts; one started in the air
             # would otherwise see a spin-up it did not have).
-            speeds = _speeds(command, self._speed_coeff)
+            speeds = rotor_speeds(command, self._speed_coeff)
             fresh = FaultMemory(True, in_air, state.time_s, state.velocity_ned_mps, kinematics, usable, speeds,
                                 (speeds, speeds), command, _ZERO6, _ZERO6, _ZERO6, _ZERO6, _ZERO6, 0.0,
                                 memory.peak_statistic, None)
@@ -331,11 +262,11 @@ class FaultDetector:
             nominal_lag = slow_lag = fast_lag = (1.0, 1.0, 0.0, 0.0)  # time went back: hold the rotors
         kf = self._thrust_coeff
         previous = memory.command_n
-        target = _speeds(previous, self._speed_coeff)
-        mean, end = _rotors(memory.rotor_speed_radps, previous, target, nominal_lag, kf)
-        slow_speeds, fast_speeds = memory.rotor_speed_band_radps
-        slow, slow_end = _rotors(slow_speeds, previous, target, slow_lag, kf)
-        fast, fast_end = _rotors(fast_speeds, previous, target, fast_lag, kf)
+        target = rotor_speeds(previous, self._speed_coeff)
+        mean, end = rotors_over_period(memory.rotor_speed_radps, previous, target, nominal_lag, kf)
+        slowrotor_speeds, fastrotor_speeds = memory.rotor_speed_band_radps
+        slow, slow_end = rotors_over_period(slowrotor_speeds, previous, target, slow_lag, kf)
+        fast, fast_end = rotors_over_period(fastrotor_speeds, previous, target, fast_lag, kf)
         evidence, numerators, denominators = memory.evidence_s, memory.fit_numerator, memory.fit_denominator
         fractions, drifts = _ZERO6, _ZERO6
         statistic = 0.0
@@ -496,7 +427,7 @@ class FaultDetector:
         """The lag factors over ``dt_s`` of the nominal, the slowest and the fastest rotor."""
         tau = self.motor_time_constant_s
         factor = self.settings.motor_time_constant_factor
-        return _lag_factors(dt_s, tau), _lag_factors(dt_s, tau * factor), _lag_factors(dt_s, tau / factor)
+        return lag_factors(dt_s, tau), lag_factors(dt_s, tau * factor), lag_factors(dt_s, tau / factor)
 
     def _clamp(self, thrusts: Sequence[float]) -> Six:
         """The commands as the rotors can give them (the plants clamp the same way)."""
@@ -538,19 +469,6 @@ class FaultDetector:
         return True, (zn, ze, zd, roll_rate, pitch_rate, yaw_rate, 0.0)
 
 
-def _lag_factors(dt_s: float, tau_s: float) -> LagFactors:
-    """A first-order lag over a period ``dt_s`` of held command: ``(half, end, b1, b2)``.
-
-    With ``w(t) = c + d exp(-t / tau)``: the speed half way is ``c + d half``, at the end
-    ``c + d end``, and the mean of ``w^2`` over the period is ``c^2 + 2 c d b1 + d^2 b2``
-    (b1, b2: the means of ``exp(-t / tau)`` and ``exp(-2 t / tau)``). All zero for tau = 0.
-    """
-    if tau_s <= 0.0:
-        return 0.0, 0.0, 0.0, 0.0
-    end = math.exp(-dt_s / tau_s)
-    b1 = tau_s / dt_s * (1.0 - end)
-    b2 = 0.5 * tau_s / dt_s * (1.0 - end * end)
-    return math.exp(-0.5 * dt_s / tau_s), end, b1, b2
 
 
 def _to_body(w: float, x: float, y: float, z: float, vn: float, ve: float, vd: float) -> tuple[float, float, float]:
@@ -586,47 +504,12 @@ def _root(x: float) -> float:
     return math.sqrt(x) if x > 0.0 else 0.0
 
 
-def _speed(thrust: float, inverse_coeff: float) -> float:
-    """Signed rotor speed (rad/s) that gives ``thrust`` (N): ``f = k_f w |w|``."""
-    w = math.sqrt(abs(thrust) * inverse_coeff)
-    return w if thrust >= 0.0 else -w
 
 
-def _speeds(thrusts: Six, inverse_coeff: float) -> Six:
-    return (_speed(thrusts[0], inverse_coeff), _speed(thrusts[1], inverse_coeff), _speed(thrusts[2], inverse_coeff),
-            _speed(thrusts[3], inverse_coeff), _speed(thrusts[4], inverse_coeff), _speed(thrusts[5], inverse_coeff))
 
 
-def _rotor(w0: float, wc: float, lag: LagFactors, kf: float) -> tuple[float, float]:
-    """One rotor over a period of held command speed ``wc`` from speed ``w0`` (rad/s): its
-    mean thrust (N) over the period and its speed at the end.
-
-    The speed is ``w(t) = wc + (w0 - wc) exp(-t / tau)``. While it keeps its sign the mean of
-    ``k_f w |w|`` is exact (:func:`_lag_factors`); a reversible rotor passing through zero
-    within the period takes Simpson's rule on its start, middle and end.
-    """
-    half, end, b1, b2 = lag
-    d = w0 - wc
-    w1 = wc + d * end
-    if w0 * wc >= 0.0:
-        square = wc * wc + 2.0 * wc * d * b1 + d * d * b2
-        return (kf * square if wc + w0 >= 0.0 else -kf * square), w1
-    wm = wc + d * half
-    return kf * (w0 * abs(w0) + 4.0 * wm * abs(wm) + w1 * abs(w1)) / 6.0, w1
 
 
-def _rotors(speeds: Six, command: Six, target: Six, lag: LagFactors, kf: float) -> tuple[Six, Six]:
-    """The six rotors over one period of held ``command`` (N; ``target`` its speeds) from
-    ``speeds`` (rad/s): their mean thrusts (N) and their speeds at its end."""
-    if lag[1] <= 0.0:
-        return command, target  # no lag: the rotors are at their command at once
-    m0, e0 = _rotor(speeds[0], target[0], lag, kf)
-    m1, e1 = _rotor(speeds[1], target[1], lag, kf)
-    m2, e2 = _rotor(speeds[2], target[2], lag, kf)
-    m3, e3 = _rotor(speeds[3], target[3], lag, kf)
-    m4, e4 = _rotor(speeds[4], target[4], lag, kf)
-    m5, e5 = _rotor(speeds[5], target[5], lag, kf)
-    return (m0, m1, m2, m3, m4, m5), (e0, e1, e2, e3, e4, e5)
 
 
 def _dot6(row: Six, a: float, b: float, c: float, d: float, e: float, f: float) -> float:
