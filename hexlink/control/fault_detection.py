@@ -469,8 +469,6 @@ class FaultDetector:
         return True, (zn, ze, zd, roll_rate, pitch_rate, yaw_rate, 0.0)
 
 
-
-
 def _to_body(w: float, x: float, y: float, z: float, vn: float, ve: float, vd: float) -> tuple[float, float, float]:
     """``R^T v`` for the body-to-NED quaternion (w, x, y, z): a turn by its conjugate."""
     # With u = -(x, y, z): t = 2 u x v, R^T v = v + w t + u x t (no 3x3 matrix needed).
@@ -502,14 +500,6 @@ def _limit(value: float, lo: float, hi: float, nan_value: float) -> float:
 
 def _root(x: float) -> float:
     return math.sqrt(x) if x > 0.0 else 0.0
-
-
-
-
-
-
-
-
 
 
 def _dot6(row: Six, a: float, b: float, c: float, d: float, e: float, f: float) -> float:
