@@ -36,7 +36,7 @@ from hexlink.control.px4 import Px4Controller
 from hexlink.control.route import Route, build_route
 from hexlink.errors import UserError
 from hexlink.flight_plan import FlightPlan, FlightProgress, PlanKind, Waypoint
-from hexlink.ground_contact import CONTACT_START, ContactMemory, touchdown_info
+from hexlink.ground_contact import CONTACT_START, ContactMemory, Lift, touchdown_info
 from hexlink.state import VehicleState
 
 if TYPE_CHECKING:
@@ -266,19 +266,18 @@ class ControlStep(NamedTuple):
 
 
 def control_step(controller, memory, plan: FlightPlan, state: VehicleState,
-                 touchdown: ContactMemory = CONTACT_START, hover_n: float | None = None) -> ControlStep:
+                 touchdown: ContactMemory = CONTACT_START, lift: Lift | None = None) -> ControlStep:
     """Run the controller on ``state`` if ``plan`` flies (armed, not idle), else zero thrust
     (N, motors 1..6), with the plan's progress (which waypoints are reached).
 
-    ``touchdown`` and ``hover_n`` (the airframe's hover thrust, N; None: the omni-hex, judged on
-    the resting evidence alone): a descent
-    onto the route's last vertex on the ground is arrived at ground contact
-    (:func:`hexlink.ground_contact.touchdown_info`, the rule the in-process runner follows
+    ``touchdown`` and ``lift`` (:func:`hexlink.ground_contact.touchdown_lift` of the airframe;
+    None: judged on the resting evidence alone): a descent onto the route's last vertex on the
+    ground is arrived at ground contact (:func:`hexlink.ground_contact.touchdown_info`, the rule the in-process runner follows
     too); the step returns the contact memory for the next step."""
     if not (plan.armed and plan.kind != PlanKind.IDLE and controller is not None):
         return ControlStep([0.0] * 6, memory, None, None, False)
     thrusts, memory, info = controller.step(state, memory)
-    touchdown, info = touchdown_info(touchdown, controller.route, info, state, thrusts, hover_n)
+    touchdown, info = touchdown_info(touchdown, controller.route, info, state, thrusts, lift)
     done = bool(info.done)
     reached = len(plan.waypoints) if done else max(0, info.target_index - 1)
     return ControlStep(thrusts, memory, info, FlightProgress(plan.epoch, reached, done), True, touchdown)

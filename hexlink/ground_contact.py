@@ -57,12 +57,13 @@ Two users, one rule:
 Pure: explicit inputs (SI units, NED), immutable memory (:class:`ContactMemory`), no clock.
 Only airframes whose rotors all push along the body's z axis have a collective thrust to
 compare with their weight (:func:`hover_thrust_n`: the planar hex); the omni-hex's tilted,
-reversible rotors have none. For it the land detector's rule is off, and a descent onto a
-ground waypoint ends on the resting evidence alone (:func:`touchdown_step` with no hover
-thrust: in the ground band, still, for :data:`BAND_TRIGGER_TIME_S`): an omni whose long
-final step to a landing meets the ground short of the waypoint (paper test 4 with a 10 %
-heavier plant: 1.9 m short, the integral not yet built up) is held there by the ground and
-would otherwise wait for ever.
+reversible rotors have none, and for it the land detector's rule is off. A descent onto a
+ground waypoint compares what the rotors lift instead (:class:`Lift`, :func:`touchdown_lift`):
+for the omni the upward (NED) component of the force its six rotors' thrusts give, over its
+weight. An omni whose long final step to a landing meets the ground short of the waypoint
+(paper test 4 with a 10 % heavier plant: 1.9 m short, the integral not yet built up), or
+that stands on the ground while its estimate puts it 0.4 m up (paper test 4 on its filter,
+sensor seed 0), is held there by the ground and would otherwise wait for ever.
 """
 
 from __future__ import annotations
@@ -72,7 +73,9 @@ from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 from hexlink.airframe import Airframe, PlanarHexParams
+from hexlink.control.omni_allocation import gamma_frd
 from hexlink.control.route import Route
+from hexlink.geometry import Vec3
 from hexlink.mission.feasibility import GROUND_LEVEL_M
 from hexlink.state import VehicleState
 
@@ -93,10 +96,12 @@ __all__ = [
     "TRIGGER_TIME_S",
     "WIDENING",
     "ContactMemory",
+    "Lift",
     "contact_step",
     "hover_thrust_n",
     "onto_ground_vertex",
     "touchdown_info",
+    "touchdown_lift",
     "touchdown_step",
 ]
 
@@ -186,6 +191,44 @@ def hover_thrust_n(airframe: Airframe) -> float | None:
     return airframe.mass_kg * airframe.gravity_mps2
 
 
+class Lift(NamedTuple):
+    """What a descent's contact evidence compares: ``weight_n`` (N) and, for rotors that do not
+    all push along body z, each rotor's force direction in the body (FRD unit vectors, one per
+    rotor; None: the collective thrust is the lift, as on the planar hex)."""
+
+    weight_n: float
+    axes_frd: tuple[Vec3, ...] | None = None
+
+    def fraction(self, thrusts_n: Sequence[float], quaternion: Sequence[float]) -> float:
+        """The commanded lift over the weight: the collective thrust, or the upward NED
+        component of the rotors' force at attitude ``quaternion`` (body to NED)."""
+        axes = self.axes_frd
+        if axes is None:
+            collective = 0.0
+            for thrust in thrusts_n:
+                collective += thrust
+            return collective / self.weight_n
+        fx = fy = fz = 0.0
+        for thrust, axis in zip(thrusts_n, axes):
+            fx += thrust * axis[0]
+            fy += thrust * axis[1]
+            fz += thrust * axis[2]
+        w, x, y, z = quaternion[0], quaternion[1], quaternion[2], quaternion[3]
+        down = 2.0 * (x * z - w * y) * fx + 2.0 * (y * z + w * x) * fy + (1.0 - 2.0 * (x * x + y * y)) * fz
+        return -down / self.weight_n
+
+
+def touchdown_lift(airframe: Airframe) -> Lift:
+    """The :class:`Lift` of ``airframe``: its weight, and for the omni-hex the force columns of
+    its allocation (seed 001's Gamma in FRD, rows 1-3)."""
+    weight = airframe.mass_kg * airframe.gravity_mps2
+    if isinstance(airframe, PlanarHexParams):
+        return Lift(weight)
+    gamma = gamma_frd(airframe.arm_m, airframe.torque_coeff / airframe.thrust_coeff)
+    axes = tuple((gamma[0][i], gamma[1][i], gamma[2][i]) for i in range(len(gamma[0])))
+    return Lift(weight, axes)
+
+
 def onto_ground_vertex(route: Route, index: int) -> bool:
     """Whether vertex ``index`` is the route's last and on the ground (within
     :data:`hexlink.mission.feasibility.GROUND_LEVEL_M` of down = 0): the descent that ground
@@ -202,23 +245,19 @@ def onto_ground_vertex(route: Route, index: int) -> bool:
 
 
 def touchdown_step(memory: ContactMemory, route: Route, target_index: int, state: VehicleState,
-                   thrusts_n: Sequence[float], hover_n: float | None) -> tuple[ContactMemory, bool]:
+                   thrusts_n: Sequence[float], lift: Lift | None) -> tuple[ContactMemory, bool]:
     """(memory, arrived): whether the controller flying ``route``, its target vertex
     ``target_index``, has arrived on the ground at it after commanding ``thrusts_n`` (N, one
-    per rotor) on ``state`` (module docstring). ``hover_n``: :func:`hover_thrust_n`; None
-    (no collective thrust to judge by): the resting evidence alone.
+    per rotor) on ``state`` (module docstring). ``lift``: :func:`touchdown_lift`; None (no
+    lift to judge by): the resting evidence alone.
 
     Arrived once landed by the stages and, if the vertex has a hold, landed for that long.
     Flying to any other vertex, the memory starts again.
     """
     if not onto_ground_vertex(route, target_index):
         return CONTACT_START, False
-    fraction = math.inf  # never "pushing": resting in the band is the only evidence
-    if hover_n is not None:
-        collective = 0.0
-        for thrust in thrusts_n:
-            collective += thrust
-        fraction = collective / hover_n
+    # No lift to judge by: never "pushing", resting in the band is the only evidence.
+    fraction = math.inf if lift is None else lift.fraction(thrusts_n, state.quaternion)
     memory = contact_step(memory, state.time_s, fraction, state.position_ned_m[2],
                           state.velocity_ned_mps, state.body_rates_radps)
     if memory.stage != LANDED:
@@ -228,11 +267,11 @@ def touchdown_step(memory: ContactMemory, route: Route, target_index: int, state
 
 
 def touchdown_info(memory: ContactMemory, route: Route, info: Any, state: VehicleState,
-                   thrusts_n: Sequence[float], hover_n: float | None) -> tuple[ContactMemory, Any]:
+                   thrusts_n: Sequence[float], lift: Lift | None) -> tuple[ContactMemory, Any]:
     """(memory, info) after a controller's step: ``info`` (its step info, a NamedTuple with
     ``target_index`` and ``done``) marked done when :func:`touchdown_step` says it has
-    arrived on the ground (``hover_n`` None, the omni-hex: on the resting evidence alone)."""
-    memory, arrived = touchdown_step(memory, route, info.target_index, state, thrusts_n, hover_n)
+    arrived on the ground."""
+    memory, arrived = touchdown_step(memory, route, info.target_index, state, thrusts_n, lift)
     if arrived and not info.done:
         info = info._replace(done=True)
     return memory, info

@@ -27,7 +27,7 @@ from hexlink.control.route import Route, build_route
 from hexlink.controllers import plan_memory, planar_controller
 from hexlink.flight_plan import Waypoint
 from hexlink.geometry import quat_to_euler
-from hexlink.ground_contact import CONTACT_START, hover_thrust_n, touchdown_info
+from hexlink.ground_contact import CONTACT_START, Lift, touchdown_info, touchdown_lift
 from hexlink.navigation import land_plan
 from hexlink.params import Params
 from hexlink.sensor_spec import load_sensor_spec
@@ -102,7 +102,7 @@ def _fly(
     noise: CommandNoise | None,
     land_controller: Callable[[VehicleState, Sequence[Waypoint]], object] | None = None,
     navigation: OnboardNavigation | None = None,
-    hover_n: float | None = None,
+    lift: Lift | None = None,
 ) -> RunResult:
     """The closed loop both airframes share: judge, control, judge, integrate, repeat.
 
@@ -112,9 +112,9 @@ def _fly(
     (:func:`hexlink.navigation.land_plan`), the next step flies ``land_controller(state,
     plan)`` from its state, taking the failure over (:func:`hexlink.controllers.plan_memory`).
     The run then ends at touchdown. With ``navigation`` the controller flies on its estimate
-    (sim.onboard_navigation) and the judge on the truth. ``hover_n`` (the controller's model's
-    hover thrust, N; None: the omni-hex, on the resting evidence alone) ends a descent onto a
-    ground waypoint at ground contact, as the companion's control step does
+    (sim.onboard_navigation) and the judge on the truth. ``lift`` (the controller's model's
+    :func:`hexlink.ground_contact.touchdown_lift`; None: the resting evidence alone) ends a
+    descent onto a ground waypoint at ground contact, as the companion's control step does
     (:mod:`hexlink.ground_contact`)."""
     ratio = config.physics_rate_hz // config.control_rate_hz
     memory = None
@@ -151,7 +151,7 @@ def _fly(
             judge.begin_landing(truth, land_cause)
         disturbance = noise.sample() if noise is not None else None
         thrusts, memory, info = controller.step(state, memory, disturbance)
-        touchdown, info = touchdown_info(touchdown, controller.route, info, state, thrusts, hover_n)
+        touchdown, info = touchdown_info(touchdown, controller.route, info, state, thrusts, lift)
         watch.on_info(info)
         response = getattr(info, "fault_response", None)
         if navigation is not None and lost_navigation is None and not landing and land_plan_pending is None:
@@ -260,7 +260,7 @@ def fly_planar(
             return controller_factory(landing_route)
         return planar_controller(controller_name, model, landing_route, 1.0 / config.control_rate_hz)
 
-    return _fly(controller, plant, judge, config, noise, land_controller, navigation, hover_thrust_n(model))
+    return _fly(controller, plant, judge, config, noise, land_controller, navigation, touchdown_lift(model))
 
 
 # --- omni hex (seed 001) -----------------------------------------------------------------
@@ -311,7 +311,7 @@ def fly_omni(
                                              control_period_s=controller.control_period_s, gains=controller.gains,
                                              geometric_gains=controller.geometric_gains)
 
-    return _fly(controller, plant, judge, config, None, land_controller, navigation)
+    return _fly(controller, plant, judge, config, None, land_controller, navigation, touchdown_lift(model))
 
 
 def euler_of(state) -> tuple[float, float, float]:  # pragma: no cover - convenience for notebooks

@@ -29,8 +29,10 @@ from hexlink.ground_contact import (
     GROUND_CONTACT,
     MAYBE_LANDED,
     STAGE_S,
+    Lift,
     contact_step,
     hover_thrust_n,
+    touchdown_lift,
     touchdown_step,
 )
 from hexlink.ground_contact import LANDED as STAGE_LANDED
@@ -123,7 +125,7 @@ def _arrive(route, index, seconds, thrust_fraction=0.6):
     memory, t, arrived_at = CONTACT_START, 10.0, None
     thrusts = [thrust_fraction * HOVER_N / 6.0] * 6
     for _ in range(round(seconds / DT)):
-        memory, arrived = touchdown_step(memory, route, index, _on_ground_believed_up(t), thrusts, HOVER_N)
+        memory, arrived = touchdown_step(memory, route, index, _on_ground_believed_up(t), thrusts, Lift(HOVER_N))
         if arrived and arrived_at is None:
             arrived_at = t
         t += DT
@@ -144,10 +146,10 @@ def test_a_last_ground_vertex_is_arrived_at_by_contact_and_its_hold_waited_out()
     assert _arrive(aloft, 2, 2.0) is None  # the last vertex is not on the ground
 
 
-def test_without_a_hover_thrust_only_resting_in_the_band_arrives():
-    """The omni-hex has no collective thrust to judge by (hover None): a last ground vertex is
-    arrived at after resting in the ground band for BAND_TRIGGER_TIME_S, whatever it
-    commands; above the band it never is."""
+def test_without_a_lift_only_resting_in_the_band_arrives():
+    """With no lift to judge by (None), a last ground vertex is arrived at after resting in
+    the ground band for BAND_TRIGGER_TIME_S, whatever the rotors are asked for; above the band
+    it never is."""
     route = build_route((0.0, 0.0, 0.0), [Waypoint((0.0, 0.0, -5.0)), Waypoint((4.0, 0.0, 0.0))])
     thrusts = [3.0, -2.0, 1.0, 0.5, -1.5, 2.5]
 
@@ -163,6 +165,42 @@ def test_without_a_hover_thrust_only_resting_in_the_band_arrives():
     arrived_at = arrive(-0.05, BAND_TRIGGER_TIME_S + 1.0)
     assert arrived_at is not None and arrived_at == pytest.approx(10.0 + BAND_TRIGGER_TIME_S, abs=0.02)
     assert arrive(-0.6, 2.0 * BAND_TRIGGER_TIME_S) is None
+
+
+def test_the_omni_lift_is_the_upward_force_of_its_rotors():
+    """touchdown_lift of the omni-hex: the hover allocation (rotors 1 and 2 at half the weight)
+    lifts exactly the weight, level; tilted by 60 deg about north the same thrusts lift half
+    of it; the planar hex's lift is its collective thrust."""
+    from hexlink.control.omni_allocation import allocate
+
+    omni = OmniHexParams()
+    lift = touchdown_lift(omni)
+    weight = omni.mass_kg * omni.gravity_mps2
+    hover = allocate((0.0, 0.0, -weight), (0.0, 0.0, 0.0), omni).thrusts_n
+    assert lift.fraction(hover, (1.0, 0.0, 0.0, 0.0)) == pytest.approx(1.0, abs=1e-12)
+    half = math.radians(30.0)
+    assert lift.fraction(hover, (math.cos(half), math.sin(half), 0.0, 0.0)) == pytest.approx(0.5, abs=1e-12)
+    planar = touchdown_lift(AIRFRAME)
+    assert planar.axes_frd is None and planar.fraction([HOVER_N / 6.0] * 6, (1.0, 0.0, 0.0, 0.0)) == pytest.approx(1.0)
+
+
+def test_an_omni_on_the_ground_believed_up_ends_its_landing_on_contact():
+    """Paper test 4 on the filter, sensor seed 0: lyapunov-di stands at its landing from 47.7 s
+    while its estimate puts it 0.4 m up. Its observer winds the lift down; with the lift
+    below 0.8 of the weight for the stages' second the landing is arrived at, where it used
+    to be taken for a lost rotor 4 (the detector now waits below 1 m on the way to a ground
+    waypoint), or, without the lift, to wait 34 s for the estimate to come down into the band."""
+    from pathlib import Path
+
+    from hexlink.mission.files import load_mission
+    from hexlink.navigation import mission_to_waypoints
+    from sim.closed_loop import fly_omni
+
+    mission = load_mission(Path(__file__).resolve().parent.parent / "missions" / "seed000_test4.plan")
+    run = fly_omni(mission_to_waypoints(mission), "lyapunov-di", OmniHexParams(),
+                   RunConfig(state_source="estimate", sensor_seed=0))
+    assert run.status.value == "completed", run.reason
+    assert run.flight_time_s < 52.0
 
 
 def test_an_omni_landing_short_of_its_waypoint_ends_on_the_ground():
@@ -231,18 +269,19 @@ def test_the_companions_control_step_completes_a_plan_on_contact():
     memory = controller.initial_memory(_on_ground_believed_up(0.0))
     touchdown, done_at = CONTACT_START, None
     for k in range(round(3.0 / DT)):
-        step = control_step(controller, memory, plan, _on_ground_believed_up(k * DT), touchdown, HOVER_N)
+        step = control_step(controller, memory, plan, _on_ground_believed_up(k * DT), touchdown, Lift(HOVER_N))
         memory, touchdown = step.memory, step.touchdown
         if step.progress.done:
             done_at = k * DT
             break
     assert done_at is not None and 1.0 <= done_at <= 2.5
     assert step.info.done and step.progress.reached == 1
-    # Without the airframe's hover thrust (the omni-hex's case) the rule is off.
-    memory = controller.initial_memory(_on_ground_believed_up(0.0))
+    # Without a lift to judge by, resting in the ground band is the only evidence: 0.6 m up
+    # is above it, so the plan is not done.
+    memory, touchdown = controller.initial_memory(_on_ground_believed_up(0.0)), CONTACT_START
     for k in range(round(3.0 / DT)):
-        step = control_step(controller, memory, plan, _on_ground_believed_up(k * DT))
-        memory = step.memory
+        step = control_step(controller, memory, plan, _on_ground_believed_up(k * DT), touchdown)
+        memory, touchdown = step.memory, step.touchdown
     assert not step.progress.done
 
 

@@ -12,7 +12,7 @@
   memory, so the flight goes on without a jolt; a gains marker goes to the log. A plan is
   never rebuilt for a parameter (a new route starts its reference from rest).
 * A descent onto the route's last vertex on the ground is arrived at ground contact
-  (:func:`hexlink.controllers.control_step` with the airframe's hover thrust,
+  (:func:`hexlink.controllers.control_step` with the airframe's lift, its weight,
   :mod:`hexlink.ground_contact`), as in-process: the step's progress says the plan is done.
 * A rotor failure learnt goes into the controller's memory
   (:func:`hexlink.controllers.report_failure`); a controller rebuilt later takes it over
@@ -35,7 +35,7 @@ from hexlink.controllers import (
     with_params,
 )
 from hexlink.flight_plan import FlightPlan, FlightProgress, PlanKind
-from hexlink.ground_contact import CONTACT_START, hover_thrust_n
+from hexlink.ground_contact import CONTACT_START, touchdown_lift
 from hexlink.log_preamble import params_marker_messages, plan_marker_messages
 from hexlink.params import Params
 from hexlink.state import VehicleState
@@ -76,7 +76,7 @@ class ControllerSlot:
         self.rebuilds = 0
         self.gains_changes = 0
         # A descent onto a ground waypoint ends at ground contact (hexlink.ground_contact).
-        self._hover_n = hover_thrust_n(airframe)
+        self._lift = touchdown_lift(airframe)
         self._touchdown = CONTACT_START
 
     def forget_plan(self) -> None:
@@ -104,7 +104,7 @@ class ControllerSlot:
     def step(self, plan: FlightPlan, state: VehicleState) -> tuple[Any, Any, FlightProgress | None, bool]:
         """One control step: (thrusts N, the step's info, progress, flying)."""
         thrusts, self.memory, info, progress, flying, self._touchdown = control_step(
-            self.controller, self.memory, plan, state, self._touchdown, self._hover_n)
+            self.controller, self.memory, plan, state, self._touchdown, self._lift)
         return thrusts, info, progress, flying
 
     def _rebuild(self, plan: FlightPlan, state: VehicleState, params: Params | None) -> None:

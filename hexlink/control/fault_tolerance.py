@@ -38,12 +38,14 @@ from hexlink.airframe import OmniHexParams, PlanarHexParams
 from hexlink.control.controllability import degraded_mode
 from hexlink.control.fault_detection import FaultDetector
 from hexlink.control.fault_memory import SOURCE_REPORTED, FaultMemory, RotorFault
+from hexlink.control.route import GROUND_START_HEIGHT_M
 from hexlink.state import VehicleState
 
 __all__ = [
     "ACTION_CONTINUE",
     "ACTION_LAND",
     "IN_AIR_HEIGHT_M",
+    "LANDING_HEIGHT_M",
     "MODE_SPINNING",
     "FaultResponse",
     "FaultSupervision",
@@ -77,6 +79,12 @@ sits on the boundary (0 to round-off) and stays ``yaw_free``."""
 IN_AIR_HEIGHT_M = 0.3
 """Above home by more than this (m), the detector compares: below it the ground may carry
 part of the weight, a wrench the model does not know (the land detector's own margin)."""
+LANDING_HEIGHT_M = 1.0
+"""On the way down to a waypoint on the ground, the detector compares only above this (m):
+flown on an estimate, the height can be a few decimetres high (the barometer's drift), so a
+vehicle already standing on the ground may believe itself above :data:`IN_AIR_HEIGHT_M`,
+and the ground's reaction reads as a lost rotor (the omni on paper test 4, on its filter,
+sensor seed 0: rotor 4 "failed" 1.5 s after touchdown, the estimate 0.4 m up)."""
 
 
 class FaultResponse(NamedTuple):
@@ -205,8 +213,11 @@ def supervise(
     supervision: FaultSupervision,
     state: VehicleState,
     thrusts_n: Sequence[float],
+    target_down_m: float = -math.inf,
 ) -> tuple[FaultSupervision, bool]:
-    """One control period: ``thrusts_n`` (N) were just commanded on ``state``.
+    """One control period: ``thrusts_n`` (N) were just commanded on ``state``, flying to a
+    target at NED down ``target_down_m`` (m; a target on the ground raises the height the
+    detector needs to :data:`LANDING_HEIGHT_M`).
 
     Runs the detector while no failure is known; a failure found decides the response,
     which the next step flies. Returns the new supervision and whether this step's info
@@ -217,7 +228,8 @@ def supervise(
         return supervision, False
     if detector is None or supervision.detector is None:
         return supervision, False
-    in_air = -state.position_ned_m[2] > IN_AIR_HEIGHT_M
+    landing = target_down_m >= -GROUND_START_HEIGHT_M  # a target on the ground (route.py's rule)
+    in_air = -state.position_ned_m[2] > (LANDING_HEIGHT_M if landing else IN_AIR_HEIGHT_M)
     memory, fault = detector.step(state, thrusts_n, supervision.detector, in_air)
     if fault is None:
         return FaultSupervision(memory, None, False), False

@@ -418,7 +418,8 @@ class OmniController:
             given_force, given_torque = wrench_of_thrusts(thrusts, self.model)
             memory = memory._replace(observer=memory.observer._replace(force_body_n=given_force,
                                                                        torque_body_nm=given_torque))
-        fault, announce = supervise(self.model, self._detector, memory.fault, state, thrusts)
+        fault, announce = supervise(self.model, self._detector, memory.fault, state, thrusts,
+                                    self.route.vertices[index][2])
         memory = memory._replace(fault=fault)
         info = OmniStepInfo(command, force, torque, scale, index, done,
                             self.route.vertices[index], memory.goal_quaternions[index], fault.response, announce)

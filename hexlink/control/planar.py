@@ -196,7 +196,8 @@ class PlanarController:
                 _, _, got3, got4 = achieved_wrench(thrusts, effectiveness, model)
                 spin = lagged_moments(spin, got3, got4, self._spin_gain)
         balance = _rotor_balance(thrusts, thrust_coeff, self._spin_signs)
-        fault, announce = supervise(model, self._detector, memory.fault, state, thrusts)
+        fault, announce = supervise(model, self._detector, memory.fault, state, thrusts,
+                                    self.route.vertices[vertex][2])
         info = PlanarStepInfo(command, (u1, u2, u3, u4), roll_d, pitch_d, vertex, done, fault.response, announce)
         return thrusts, PlanarMemory(guidance, loco, balance, fault, spin), info
 
