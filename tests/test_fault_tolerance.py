@@ -119,13 +119,22 @@ def test_no_false_alarm_descending_through_5_mps_and_moderate_turbulence():
 
 
 def test_a_false_alarm_lands_and_the_run_ends_at_touchdown():
-    # The detector still takes severe turbulence on an 8 m/s wind for a lost rotor 5 (issue
-    # 12's open false alarms); the landing it starts must end at touchdown like any
-    # failsafe landing, not run out of time. When the detector learns to tell them apart,
-    # this case stops being a false alarm and needs another.
-    wind = Wind((0.0, 8.0, 0.0), turbulence=dryden("severe", seed=2))
+    # A false alarm made on purpose: the controller's model believes its rotors answer at
+    # once while the plant's lag 0.12 s, far outside the detector's band of a factor 2, so a
+    # quick change of command reads as a lost rotor. (Severe turbulence on an 8 m/s wind
+    # did this until the detector's unseen-wind floor grew with the vehicle's speed.) The
+    # landing it starts must end at touchdown like any failsafe landing, not run out of time.
+    from hexlink.control.omni import OmniController
+    from sim.rotors import with_time_constant
+
     waypoints = load_waypoints(str(MISSIONS / "seed000_test2.plan"), "omni-hex", attitude_items=True, minimum=1)
-    run = fly_omni(list(waypoints), "geometric", OMNI, RunConfig(wind=wind))
+    believed = with_time_constant(OMNI, 0.0)
+
+    def controller(wps):
+        return OmniController.from_waypoints("geometric", believed, wps, control_period_s=0.004)
+
+    run = fly_omni(list(waypoints), "geometric", with_time_constant(OMNI, 0.12), RunConfig(),
+                   controller_factory=controller)
     assert run.status is RunStatus.LANDED, run.reason
     assert run.reason.startswith("landed after a false alarm (rotor ") and run.motor_failures == ()
     # On the ground (omni x: n, e, d, ...), to the millimetre the state a period after touchdown lifts.
