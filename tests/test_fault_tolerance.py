@@ -121,9 +121,10 @@ def test_no_false_alarm_descending_through_5_mps_and_moderate_turbulence():
 def test_a_false_alarm_lands_and_the_run_ends_at_touchdown():
     # A false alarm made on purpose: the controller's model believes its rotors answer at
     # once while the plant's lag 0.12 s, far outside the detector's band of a factor 2, so a
-    # quick change of command reads as a lost rotor. (Severe turbulence on an 8 m/s wind
-    # did this until the detector's unseen-wind floor grew with the vehicle's speed.) The
-    # landing it starts must end at touchdown like any failsafe landing, not run out of time.
+    # quick change of command reads as a lost rotor (severe turbulence on an 8 m/s wind does
+    # it too, issue 12's open false alarms, but which seeds do moves with every change to the
+    # flight). The landing it starts must end at touchdown like any failsafe landing, not
+    # run out of time.
     from hexlink.control.omni import OmniController
     from sim.rotors import with_time_constant
 

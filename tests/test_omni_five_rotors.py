@@ -126,22 +126,19 @@ def test_after_a_failure_the_position_loop_is_twice_as_fast():
     assert gains.attitude_stiffness == 100.0
 
 
-@pytest.mark.parametrize(("rotor", "waypoints", "fail_s", "within_s"), [
+@pytest.mark.parametrize(("rotor", "waypoints", "fail_s"), [
     # A lifting rotor stopped in a hover 10 m up: a 90 deg pitch to the x pair, then down.
-    (2, [Waypoint((0.0, 0.0, -10.0), hold_s=12.0)], 12.0, 0.06),
+    (2, [Waypoint((0.0, 0.0, -10.0), hold_s=12.0)], 12.0),
     # Rotor 1 stopped mid-leg (9.5 m/s) on a 30 m leg 10 m up: braking, the turn, back, down.
-    (1, [Waypoint((0.0, 0.0, -10.0)), Waypoint((30.0, 0.0, -10.0))], 6.4, 0.2),
+    (1, [Waypoint((0.0, 0.0, -10.0)), Waypoint((30.0, 0.0, -10.0))], 6.4),
 ])
-def test_a_stopped_lifting_rotor_found_by_the_detector_lands_softly_on_the_five_left(rotor, waypoints, fail_s,
-                                                                                     within_s):
+def test_a_stopped_lifting_rotor_found_by_the_detector_lands_softly_on_the_five_left(rotor, waypoints, fail_s):
     result = fly_omni(waypoints, "lyapunov-di", OMNI, RunConfig(motor_failures=(MotorFailure(rotor, fail_s, 0.0),)))
     figures = result.rotor_failure
     assert result.status is RunStatus.LANDED, result.reason
-    # Hovering, 52 ms with the detector's 15 m/s unknown-wind floor (44 ms at 10 m/s); at
-    # 9.5 m/s the floor is 1 + 2 V / w = 2.3 times the hover's (an unseen wind's drag grows
-    # with the vehicle's speed: false alarms at 26 m/s on long steps) and the detection
-    # 148 ms: later, still a soft landing on the five left.
-    assert figures.detection_source == "detected" and figures.detection_delay_s < within_s
+    # 52 ms with the detector's 15 m/s unknown-wind floor (44 ms at 10 m/s): the floor the
+    # comparison sweep's gusts needed.
+    assert figures.detection_source == "detected" and figures.detection_delay_s < 0.06
     assert (figures.mode, figures.action, figures.outcome) == ("five_rotors", "land", "landed")
     assert figures.touchdown_speed_mps <= 0.5
     assert figures.failure_to_touchdown_m < 2.0

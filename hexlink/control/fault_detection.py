@@ -140,7 +140,6 @@ class FaultDetector:
     _columns: tuple[Four, Four, Four, Four, Four, Four] = field(init=False, repr=False, compare=False)
     _information: Six = field(init=False, repr=False, compare=False)
     _floor_n: float = field(init=False, repr=False, compare=False)
-    _wind_drag: float = field(init=False, repr=False, compare=False)
     _gamma_inverse: tuple[Six, Six, Six, Six, Six, Six] = field(init=False, repr=False, compare=False)
     _lag: tuple[LagFactors, LagFactors, LagFactors] = field(init=False, repr=False, compare=False)
     _thrust_coeff: float = field(init=False, repr=False, compare=False)
@@ -210,17 +209,11 @@ class FaultDetector:
                                               columns[5]))
         object.__setattr__(self, "_information", _six(info))
         floor_n = s.loss_floor_fraction * hover
-        # The drag an unseen wind w adds on one rotor at the vehicle's speed V (N per m^2/s^2,
-        # half on each rotor of the pair along it): the model takes the ground velocity for
-        # the airspeed, and |V + w|^2 - |V|^2 is up to 2 V w + w^2 (0 planar: module docstring).
-        wind_drag = 0.0
         if isinstance(p, OmniHexParams):
             drag = 0.5 * p.air_density_kgpm3 * max(abs(p.force_coeff_x * p.area_x_m2), abs(p.force_coeff_y * p.area_y_m2),
                                                    abs(p.force_coeff_z * p.area_z_m2))
-            wind_drag = 0.5 * drag
-            floor_n = max(floor_n, wind_drag * s.unknown_wind_mps * s.unknown_wind_mps)
+            floor_n = max(floor_n, 0.5 * drag * s.unknown_wind_mps * s.unknown_wind_mps)
         object.__setattr__(self, "_floor_n", floor_n)
-        object.__setattr__(self, "_wind_drag", wind_drag)
         object.__setattr__(self, "_gamma_inverse", (gamma_inverse[0], gamma_inverse[1], gamma_inverse[2],
                                                     gamma_inverse[3], gamma_inverse[4], gamma_inverse[5]))
         object.__setattr__(self, "_thrust_coeff", thrust_coeff)
@@ -287,8 +280,7 @@ class FaultDetector:
             else:
                 products, informations = self._planar_fits(memory, state, kinematics, mean, dt)
             evidence, numerators, denominators, fractions, drifts, statistic, fault = self._accumulate(
-                memory, products, informations, mean, slow, fast, dt, state.time_s,
-                self._floor_at(memory.velocity_ned_mps, state.velocity_ned_mps))
+                memory, products, informations, mean, slow, fast, dt, state.time_s)
         peak = statistic if statistic > memory.peak_statistic else memory.peak_statistic
         new = FaultMemory(True, in_air, state.time_s, state.velocity_ned_mps, kinematics, usable, end,
                           (slow_end, fast_end), command, evidence, numerators, denominators, fractions, drifts,
@@ -300,11 +292,11 @@ class FaultDetector:
 
     def _accumulate(
         self, memory: FaultMemory, products: Six, informations: Six, mean: Six, slow: Six, fast: Six,
-        dt: float, time_s: float, fl: float
+        dt: float, time_s: float
     ) -> tuple[Six, Six, Six, Six, Six, float, RotorFault | None]:
-        """Each rotor's CUSUM on its loss fit, over the floor ``fl`` (N); the alarm and E
-        (module docstring, steps 3-5)."""
+        """Each rotor's CUSUM on its loss fit; the alarm and E (module docstring, steps 3-5)."""
         s = self.settings
+        fl = self._floor_n
         g, n, d = memory.evidence_s, memory.fit_numerator, memory.fit_denominator
         g0, n0, d0, f0, r0 = _cusum(g[0], n[0], d[0], products[0], informations[0], mean[0], slow[0], fast[0], dt, fl, s)
         g1, n1, d1, f1, r1 = _cusum(g[1], n[1], d[1], products[1], informations[1], mean[1], slow[1], fast[1], dt, fl, s)
@@ -428,20 +420,6 @@ class FaultDetector:
             t6 * (t6 - _dot6(g6, fx, fy, fz, tx, ty, tz)),
         )
         return products, (t1 * t1, t2 * t2, t3 * t3, t4 * t4, t5 * t5, t6 * t6)
-
-    def _floor_at(self, before: Sequence[float], after: Sequence[float]) -> float:
-        """The absolute floor (N) over a period between velocities ``before`` and ``after``
-        (NED m/s): the settings' floor and, on the omni, the unseen wind's drag at the period's
-        larger speed (``unknown_wind_mps``: a 15 m/s gust on a vehicle at 26 m/s adds 4.5
-        times the drag it adds at rest, which read as a lost rotor on a long step)."""
-        if self._wind_drag == 0.0:
-            return self._floor_n
-        a = before[0] * before[0] + before[1] * before[1] + before[2] * before[2]
-        b = after[0] * after[0] + after[1] * after[1] + after[2] * after[2]
-        speed = math.sqrt(a if a > b else b)
-        w = self.settings.unknown_wind_mps
-        moving = self._wind_drag * (2.0 * speed * w + w * w)
-        return moving if moving > self._floor_n else self._floor_n
 
     # --- the rotors ------------------------------------------------------------------------
 

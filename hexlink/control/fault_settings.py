@@ -43,9 +43,7 @@ class DetectorSettings:
         the pair along it) joins the floor: 1.08 N per rotor at 15 m/s (moderate turbulence's
         gusts, sigma about 3 m/s at 10 m, on a 5 m/s wind; at 10 m/s such gusts were taken
         for a lost rotor 3 in a vertical descent), where a stopped lifting rotor shows 2.45 N
-        (the five-rotor matrix detects 4-16 ms later than at 10 m/s). At the vehicle's speed V
-        the wind's drag error is up to 2 V w + w^2, and the floor grows so (FaultDetector's
-        _floor_at: a gust on a vehicle at 26 m/s read as a lost rotor). The planar airframe's
+        (the five-rotor matrix detects 4-16 ms later than at 10 m/s). The planar airframe's
         rotors all lift, its drag is along body z and small (0.5 rho C A_z V^2 = 0.42 N at
         10 m/s over six rotors), so its floor stays.
     """
