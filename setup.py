@@ -89,6 +89,7 @@ COMPILED_MODULES = [
     # The sensor models and their link codecs (issue 13): every control step.
     "hexlink/atmosphere.py",
     "hexlink/sensor_link.py",
+    "sim/imu_interval.py",
     "sim/sensors.py",
     # The estimate's errors against the truth: every control step of an estimate-mode run.
     "sim/estimate_errors.py",

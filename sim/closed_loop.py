@@ -195,7 +195,7 @@ def _navigation(config: RunConfig, plant: PlantModel) -> OnboardNavigation | Non
         raise ValueError(f"state_source must be 'truth' or 'estimate', not {config.state_source!r}")
     spec = config.sensors if config.sensors is not None else load_sensor_spec("default")
     navigation = OnboardNavigation(spec, config.sensor_seed, config.home, 1.0 / config.control_rate_hz,
-                                   config.gps_outages_s)
+                                   config.gps_outages_s, plant.airframe.gravity_mps2)
     navigation.align(plant, config.physics_rate_hz // config.control_rate_hz)
     return navigation
 

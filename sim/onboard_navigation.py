@@ -42,13 +42,16 @@ class OnboardNavigation:
     """Sensors and filter for one in-process run (module docstring).
 
     ``spec`` the sensors, ``seed`` their noise, ``home`` the geodetic origin (lat deg, lon
-    deg, alt m AMSL) the GPS and the filter share, ``control_period_s`` the IMU period.
+    deg, alt m AMSL) the GPS and the filter share, ``control_period_s`` the IMU period,
+    ``gravity_mps2`` the plant's (the IMU's samples are the velocity change less gravity's
+    part over each period: :mod:`sim.imu_interval`).
     """
 
     def __init__(self, spec: SensorSpec, seed: int, home: tuple[float, float, float],
-                 control_period_s: float, gps_outages_s: tuple[tuple[float, float], ...] = ()) -> None:
+                 control_period_s: float, gps_outages_s: tuple[tuple[float, float], ...] = (),
+                 gravity_mps2: float = 9.81) -> None:
         self.suite = SensorSuite(spec, seed, control_rate_hz=1.0 / control_period_s, home=home,
-                                 gps_outages_s=gps_outages_s)
+                                 gps_outages_s=gps_outages_s, gravity_mps2=gravity_mps2)
         self.stage = EstimationStage.for_sensors(spec, home, control_period_s)
         self.memory: EskfMemory = self.stage.initial_memory()
         self.errors = EstimateErrors()

@@ -193,7 +193,7 @@ class PlantServer:
         # once per control period as the in-process runner samples them (sim.sensors).
         self.sensors = (None if sensors is None else
                         SensorSuite(sensors, sensor_seed, control_rate_hz=1.0 / (ratio * self.dt_s), home=home,
-                                    gps_outages_s=gps_outages_s))
+                                    gps_outages_s=gps_outages_s, gravity_mps2=airframe.gravity_mps2))
         self.thrusts_n = [0.0] * 6  # the body state and sim time are the model's: x, steps
         self._last_controls_raw = b""  # signed link: the last applied controls packet
         self._state_datagram: bytes | None = None  # the last state sent (lockstep: re-sent until answered)

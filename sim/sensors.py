@@ -47,6 +47,7 @@ from hexlink.atmosphere import pressure_hpa
 from hexlink.measurements import BaroSample, GpsFix, ImuSample, MagSample
 from hexlink.sensor_spec import SensorSpec, SensorSpecError
 from hexlink.state import VehicleState
+from sim.imu_interval import interval_means
 
 __all__ = ["DEFAULT_HOME", "LocalGeodetic", "SensorReadings", "SensorSuite"]
 
@@ -174,7 +175,7 @@ class SensorSuite:
 
     def __init__(self, spec: SensorSpec, seed: int = 0, *, control_rate_hz: float = 250.0,
                  home: Sequence[float] = DEFAULT_HOME,
-                 gps_outages_s: Sequence[tuple[float, float]] = ()) -> None:
+                 gps_outages_s: Sequence[tuple[float, float]] = (), gravity_mps2: float = 9.81) -> None:
         if seed < 0:
             raise SensorSpecError(f"the sensor seed must be 0 or more, not {seed}")
         self.spec = spec
@@ -206,6 +207,11 @@ class SensorSuite:
         self._gyro_sigma = imu.gyro_noise_radps_per_rt_hz / math.sqrt(dt)
         self._accel_walk = imu.accel_bias_walk_mps3_per_rt_hz * math.sqrt(dt)
         self._gyro_walk = imu.gyro_bias_walk_radps2_per_rt_hz * math.sqrt(dt)
+        self._gravity = gravity_mps2
+        # The truth at the last IMU sample (time us, time s, velocity NED, quaternion): the
+        # start of the next sample's interval (sim.imu_interval); None before the first.
+        self._imu_last: tuple[int, float, tuple[float, float, float],
+                              tuple[float, float, float, float]] | None = None
         self._imu_noisy = any((self._accel_sigma, self._gyro_sigma, self._accel_walk, self._gyro_walk))
         ab, gb = imu.accel_turn_on_bias_mps2, imu.gyro_turn_on_bias_radps
         self.accel_bias_mps2: list[float] = [ab * turn_on[0], ab * turn_on[1], ab * turn_on[2]]
@@ -234,7 +240,7 @@ class SensorSuite:
         t_us = round(state.time_s * 1e6)
         imu = None
         if self._imu_schedule is None or self._imu_schedule.due(t_us):
-            imu = self._imu(state, specific_force_frd)
+            imu = self._imu(state, t_us, specific_force_frd)
         mag = self._mag(state) if self._mag_schedule.due(t_us) else None
         baro = self._baro(state) if self._baro_schedule.due(t_us) else None
         in_flight = self._in_flight
@@ -249,9 +255,8 @@ class SensorSuite:
                 gps = None  # an outage: the receiver has no solution to give
         return SensorReadings(imu, mag, baro, gps)
 
-    def _imu(self, s: VehicleState, f: Sequence[float]) -> ImuSample:
-        fx, fy, fz = f[0], f[1], f[2]
-        p, q, r = s.body_rates_radps
+    def _imu(self, s: VehicleState, t_us: int, f: Sequence[float]) -> ImuSample:
+        (fx, fy, fz), (p, q, r) = self._interval(s, t_us, f)
         if not (self._imu_noisy or self._imu_biased):
             return ImuSample(s.time_s, (fx, fy, fz), (p, q, r))
         ba, bg = self.accel_bias_mps2, self.gyro_bias_radps
@@ -269,6 +274,20 @@ class SensorSuite:
         bg[1] += wg * n[10]
         bg[2] += wg * n[11]
         return sample
+
+    def _interval(self, s: VehicleState, t_us: int,
+                  f: Sequence[float]) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The true mean specific force and body rate since the last IMU sample
+        (:func:`sim.imu_interval.interval_means`); at the first sample, after time went
+        back, or from a state that was not finite, the instantaneous ``f`` and body rates."""
+        last = self._imu_last
+        v, q = s.velocity_ned_mps, s.quaternion
+        self._imu_last = (t_us, s.time_s, v, q)
+        if last is not None and t_us > last[0]:
+            force, rate = interval_means(last[3], last[2], q, v, s.time_s - last[1], self._gravity)
+            if math.isfinite(force[0] + force[1] + force[2] + rate[0] + rate[1] + rate[2]):
+                return force, rate
+        return (f[0], f[1], f[2]), s.body_rates_radps
 
     def _mag(self, s: VehicleState) -> MagSample:
         w, x, y, z = s.quaternion

@@ -160,11 +160,13 @@ def test_report_measures_the_estimate_against_the_truth_the_log_holds(pair_fligh
         assert comparison.estimate_ned_m[k] == pytest.approx((estimate.x, estimate.y, estimate.z), abs=1e-4)
         assert comparison.truth_ned_m[k] == pytest.approx((truth.x, truth.y, truth.z), abs=1e-4)
     # The in-process run of the same mission, sensors and seed measured the same errors at
-    # every step (the pair's flight is the same to millimetres; it runs on a few steps).
+    # every step (the pair's flight is the same to millimetres; it runs on a few steps, and
+    # the estimate's errors, a small difference of two tracks, differ by a few per cent:
+    # yaw 0.714 / 0.728 deg with instantaneous IMU samples, 0.718 / 0.694 with interval means).
     in_process = _in_process(state_source="estimate", sensor_seed=3).estimate_errors
     for key in ("horizontal_rms_m", "vertical_rms_m", "velocity_rms_mps", "roll_pitch_rms_deg", "yaw_rms_deg",
                 "horizontal_max_m"):
-        assert errors[key] == pytest.approx(in_process[key], rel=0.03), key
+        assert errors[key] == pytest.approx(in_process[key], rel=0.05), key
     assert errors["gps_outages_s"] == []
     # hexlink report: the figures in its JSON and text, the figure beside its plot.
     report = make_report(log)

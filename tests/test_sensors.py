@@ -20,6 +20,7 @@ from hexlink.geometry import euler_to_quat, ned_to_geodetic, quat_rotate
 from hexlink.sensor_spec import SensorSpec, SensorSpecError, load_sensor_spec
 from hexlink.state import VehicleState
 from sim import omni_hex, planar_hex
+from sim.imu_interval import interval_means
 from sim.plant_model import PlantModel
 from sim.sensors import DEFAULT_HOME, LocalGeodetic, SensorSuite
 from sim.wind import Wind
@@ -129,15 +130,25 @@ def moving(t_s: float) -> VehicleState:
 
 
 def test_the_ideal_spec_returns_the_truth_exactly():
+    """The IMU's truth is the interval's mean (sim.imu_interval), the first sample's the
+    instantaneous force and rates given; the others' the state's own."""
     suite = SensorSuite(IDEAL, seed=5)
     geodetic = LocalGeodetic(DEFAULT_HOME)
     field = IDEAL.mag.field_ned_gauss
     force = (0.3, -0.2, -9.5)
     counts = [0, 0, 0, 0]
+    previous = None
     for k in range(2 * RATE):
         s = moving(k / RATE)
         r = suite.step(s, force)
-        assert r.imu.time_s == s.time_s and r.imu.accel_mps2 == force and r.imu.gyro_radps == s.body_rates_radps
+        if previous is None:
+            assert r.imu.accel_mps2 == force and r.imu.gyro_radps == s.body_rates_radps
+        else:
+            expected = interval_means(previous.quaternion, previous.velocity_ned_mps, s.quaternion,
+                                      s.velocity_ned_mps, s.time_s - previous.time_s, G)
+            assert (r.imu.accel_mps2, r.imu.gyro_radps) == expected
+        assert r.imu.time_s == s.time_s
+        previous = s
         counts[0] += 1
         if r.mag is not None:
             counts[1] += 1

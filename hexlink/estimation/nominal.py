@@ -80,27 +80,37 @@ def propagate(
     """One IMU step of the nominal state (Sola eq. 260, the biases and the baro offset
     held), with readings already clipped to the sensor's range.
 
+    The readings are means over the interval ``dt`` that ends at the sample, as an IMU
+    driver delivers them (delta-angle and delta-velocity over the interval, divided by it:
+    :mod:`sim.imu_interval`). The rate is held over the interval, so the attitude moves by
+    ``q{w dt}``; the specific force is rotated into NED with the attitude halfway through,
+    ``R_mid = R{q (x) q{w dt / 2}}``, Savage's rotation compensation ("Strapdown inertial
+    navigation integration algorithm design, part 2", 1998: ``C_{k-1} (dv + 1/2 dtheta x
+    dv)``, the same to first order in ``dtheta``) in place of Sola's start-of-step ``R``,
+    which rotates a mean force with an attitude up to ``|w| dt`` old.
+
     Returns the new nominal state, the body-frame rotation vector ``(w_m - w_b) dt`` (rad)
-    and the specific-force velocity increment in NED, ``R (a_m - a_b) dt`` (m/s), which the
-    covariance propagation accumulates.
+    and the specific-force velocity increment in NED, ``R_mid (a_m - a_b) dt`` (m/s), which
+    the covariance propagation accumulates.
     """
     (pn, pe, pd), (vn, ve, vd), q, ab, wb, bb = nominal
     ax = accel[0] - ab[0]
     ay = accel[1] - ab[1]
     az = accel[2] - ab[2]
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_rows(q)
+    tx = (gyro[0] - wb[0]) * dt
+    ty = (gyro[1] - wb[1]) * dt
+    tz = (gyro[2] - wb[2]) * dt
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_rows(
+        _times_normalized(q, quat_from_rotation_vector(0.5 * tx, 0.5 * ty, 0.5 * tz)))
     dvn = (r00 * ax + r01 * ay + r02 * az) * dt
     dve = (r10 * ax + r11 * ay + r12 * az) * dt
     dvd = (r20 * ax + r21 * ay + r22 * az) * dt
-    # a = R (a_m - a_b) + g, with g = (0, 0, +gravity) in NED
+    # a = R_mid (a_m - a_b) + g, with g = (0, 0, +gravity) in NED
     an = dvn
     ae = dve
     ad = dvd + gravity * dt
     position = (pn + (vn + 0.5 * an) * dt, pe + (ve + 0.5 * ae) * dt, pd + (vd + 0.5 * ad) * dt)
     velocity = (vn + an, ve + ae, vd + ad)
-    tx = (gyro[0] - wb[0]) * dt
-    ty = (gyro[1] - wb[1]) * dt
-    tz = (gyro[2] - wb[2]) * dt
     quaternion = _times_normalized(q, quat_from_rotation_vector(tx, ty, tz))
     return Nominal(position, velocity, quaternion, ab, wb, bb), (tx, ty, tz), (dvn, dve, dvd)
 
