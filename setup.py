@@ -74,6 +74,7 @@ COMPILED_MODULES = [
     "hexlink/estimation/covariance.py",
     "hexlink/estimation/memory.py",
     "hexlink/estimation/propagation.py",
+    "hexlink/estimation/delay.py",
     "hexlink/estimation/fusion.py",
     "hexlink/estimation/health.py",
     "hexlink/estimation/filter.py",

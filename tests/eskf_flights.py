@@ -84,8 +84,20 @@ def hover_path(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return pos, np.full_like(t, -2.0)
 
 
+def slalom_path(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Still until ALIGN_S, a climb to 10 m (3-7 s), then north at up to 6 m/s weaving 2.5 m
+    east and west every 3 s (up to 11 m/s^2 across: a vehicle flown at full tilt, as the
+    ``stabilize`` baseline flies), nose north."""
+    on = _smooth((t - 7.0) / 3.0)
+    tau = np.maximum(t - 7.0, 0.0)
+    omega = 2.0 * math.pi / 3.0
+    pos = np.stack([6.0 * (tau - 1.5 * _smooth(tau / 3.0)) * on, 2.5 * np.sin(omega * tau) * on,
+                    -10.0 * _smooth((t - ALIGN_S) / 4.0)], axis=-1)
+    return pos, np.full_like(t, 0.3)
+
+
 PATHS: dict[str, Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]] = {
-    "mission": mission_path, "hover": hover_path}
+    "mission": mission_path, "hover": hover_path, "slalom": slalom_path}
 
 
 def _attitude(acc: np.ndarray, yaw: np.ndarray) -> np.ndarray:

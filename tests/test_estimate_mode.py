@@ -86,6 +86,21 @@ def test_in_process_estimate_flight_completes_within_the_issues_accuracy_goals()
     assert run.offset.max > truth.offset.max + 0.1
 
 
+def test_stabilize_at_full_tilt_keeps_its_heading():
+    """The paper's baseline flies test 1 at up to 30 deg of tilt, pitching at 1 rad/s, on a
+    still unconverged gyro bias (0.1 rad/s initial sigma). With a heading row along the yaw
+    alone (the tilt error's share of the measured heading, 2x its size under a 63.5 deg dip,
+    credited to the yaw and the gyro bias) and delayed GPS fused as if current, sensor seed
+    1 ran to yaw 13.2 deg, roll / pitch 4.8 deg, velocity 0.52 m/s RMS; 0.85 / 0.59 / 0.086
+    with the rows (hexlink.estimation.delay, fusion.heading_row)."""
+    run = fly_planar(_test1(), "stabilize", AIRFRAME, RunConfig(state_source="estimate", sensor_seed=1))
+    errors = run.estimate_errors
+    assert run.status.value == "completed"
+    assert errors["yaw_rms_deg"] <= 2.0
+    assert errors["roll_pitch_rms_deg"] <= 1.0
+    assert errors["velocity_rms_mps"] <= 0.15
+
+
 def test_ideal_sensors_give_the_truth_flight_to_centimetres():
     ideal = _in_process(state_source="estimate", sensors=load_sensor_spec("ideal"))
     truth = _in_process()

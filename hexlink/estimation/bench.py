@@ -23,7 +23,7 @@ __all__ = ["BENCH_ORIGIN", "COMPILED_MODULES", "filter_benchmarks", "filter_step
 
 # The filter's modules that setup.py compiles (its settings and this module stay source).
 COMPILED_MODULES = [f"hexlink.estimation.{name}" for name in
-                    ("nominal", "covariance", "memory", "propagation", "fusion", "health", "filter")]
+                    ("nominal", "covariance", "memory", "propagation", "delay", "fusion", "health", "filter")]
 
 BENCH_ORIGIN = (47.397742, 8.545594, 488.0)
 _RADIUS_M = 10.0

@@ -20,11 +20,12 @@ against the state at the time of validity, reconstructed as the current state le
 motion the prediction integrated since then (propagation.motion_since), and the correction
 is applied to the current state with the current covariance. The history keeps the
 prediction's integrated motion rather than past states, so a correction fused between the
-time of validity and now is carried back and is not counted twice. Using today's covariance
-for a 0.1-0.3 s old measurement is exact for the position and velocity offsets (they are
-nearly constant over the delay) and approximate for their correlation with the attitude; a
-delayed-horizon filter (EKF2's) would be exact, at the cost of a second, output-predictor
-state.
+time of validity and now is carried back and is not counted twice. The rows fused relate
+the measurement to the current error state through the error transition over the delay
+(:mod:`hexlink.estimation.delay`, after Larsen et al. 1998): the velocity change over the
+delay turns with an attitude error, so a delayed velocity says something different about the
+current attitude than a current one would. A delayed-horizon filter (EKF2's) would reach the
+same end with a second, output-predictor state.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import math
 from typing import Any
 
 from hexlink.estimation import covariance as cov
+from hexlink.estimation.delay import NO_DELAY, Row, delay_rows
 from hexlink.estimation.memory import EskfMemory, GpsStatus, SensorFusion
 from hexlink.estimation.nominal import Nominal, dcm_rows, inject, tilt_compensated_yaw
 from hexlink.estimation.propagation import FilterConstants, in_const_pos_mode, motion_since
@@ -87,8 +89,14 @@ def fuse_gps(constants: FilterConstants, memory: EskfMemory, fix: GpsFix) -> Esk
         return memory._replace(gps=GpsStatus(gps.used, False, fix.eph_m, fix.epv_m, gps.quality_rejects + 1,
                                              gps.glitch))
     position = geodetic_to_ned(fix.latitude_deg, fix.longitude_deg, fix.altitude_m, constants.origin)
+    rows = NO_DELAY
     if s.gps_latency_compensation:
         motion = motion_since(memory, fix.time_s)
+        if s.gps_delay_rows:
+            oldest = min(entry[0] for entry in memory.history)
+            valid_s = fix.time_s if fix.time_s > oldest else oldest  # motion_since's clamp
+            rows = delay_rows(memory.nominal.quaternion, memory.nominal.velocity_ned_mps, motion,
+                              memory.time_s - valid_s, constants.gravity)
     else:
         motion = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     if in_const_pos_mode(constants, memory):
@@ -100,11 +108,13 @@ def fuse_gps(constants: FilterConstants, memory: EskfMemory, fix: GpsFix) -> Esk
     hgt_noise = fix.epv_m if fix.epv_m > hgt_floor else hgt_floor
     covariance, nominal = memory.covariance, memory.nominal
     vel_ratio, covariance, nominal = _fuse_group(covariance, nominal, (3, 4, 5), fix.velocity_ned_mps,
-                                                 (motion[3], motion[4], motion[5]), vel_var, s.gps_vel_gate_sigma)
+                                                 (motion[3], motion[4], motion[5]), vel_var, s.gps_vel_gate_sigma,
+                                                 rows.velocity)
     pos_ratio, covariance, nominal = _fuse_group(covariance, nominal, (0, 1), (position[0], position[1]),
-                                                 (motion[0], motion[1]), pos_noise * pos_noise, s.gps_pos_gate_sigma)
+                                                 (motion[0], motion[1]), pos_noise * pos_noise, s.gps_pos_gate_sigma,
+                                                 rows.position[:2])
     hgt_ratio, covariance, nominal = _fuse_group(covariance, nominal, (2,), (position[2],), (motion[2],),
-                                                 hgt_noise * hgt_noise, s.gps_pos_gate_sigma)
+                                                 hgt_noise * hgt_noise, s.gps_pos_gate_sigma, rows.position[2:])
     glitch = vel_ratio > 1.0 or pos_ratio > 1.0
     return memory._replace(
         nominal=nominal, covariance=covariance,
@@ -116,27 +126,48 @@ def fuse_gps(constants: FilterConstants, memory: EskfMemory, fix: GpsFix) -> Esk
 
 
 def _fuse_group(covariance: Any, nominal: Nominal, states: tuple[int, ...], measured: tuple[float, ...],
-                offsets: tuple[float, ...], variance: float, gate: float) -> tuple[float, Any, Nominal]:
-    """Direct measurements of position or velocity components (H = one 1 per row), tested
-    together, then, if the largest test ratio is at most 1, fused one by one; the prediction
-    of component k is the current state's less ``offsets[k]`` (the motion since the time of
-    validity). Returns the largest ratio, the covariance and the nominal state."""
+                offsets: tuple[float, ...], variance: float, gate: float,
+                extra: tuple[Row, ...]) -> tuple[float, Any, Nominal]:
+    """Measurements of position or velocity components, tested together, then, if the
+    largest test ratio is at most 1, fused one by one; the prediction of component k is the
+    current state's less ``offsets[k]`` (the motion since the time of validity), and its
+    row H is a 1 on the component's state plus ``extra[k]`` (the delay's entries,
+    :mod:`hexlink.estimation.delay`; none: the current state's component). Returns the
+    largest ratio, the covariance and the nominal state."""
     values = nominal.position_ned_m if states[0] < 3 else nominal.velocity_ned_mps
     ratio = 0.0
     gate2 = gate * gate
     for k, state in enumerate(states):
         y = measured[k] - (values[state % 3] - offsets[k])
-        r = y * y / (gate2 * (float(covariance[state, state]) + variance))
+        r = y * y / (gate2 * (_row_variance(covariance, state, extra[k]) + variance))
         if r > ratio:
             ratio = r
     if ratio <= 1.0:
         for k, state in enumerate(states):
             values = nominal.position_ned_m if state < 3 else nominal.velocity_ned_mps
             y = measured[k] - (values[state % 3] - offsets[k])
+            row = extra[k]
             pht = covariance[:, state]
-            covariance, dx = cov.fuse(covariance, pht, float(pht[state]) + variance, y)
+            for j, c in row:
+                pht = pht + c * covariance[:, j]
+            hpht = float(pht[state])
+            for j, c in row:
+                hpht += c * float(pht[j])
+            covariance, dx = cov.fuse(covariance, pht, hpht + variance, y)
             nominal = inject(nominal, dx)
     return ratio, covariance, nominal
+
+
+def _row_variance(covariance: Any, state: int, row: Row) -> float:
+    """H P H^T of the row: a 1 on ``state`` plus ``row``'s entries."""
+    if not row:
+        return float(covariance[state, state])
+    entries = ((state, 1.0), *row)
+    total = 0.0
+    for i, a in entries:
+        for j, b in entries:
+            total += a * b * float(covariance[i, j])
+    return total
 
 
 def _reset_to_gps(constants: FilterConstants, memory: EskfMemory, fix: GpsFix,
@@ -189,17 +220,19 @@ def fuse_baro(constants: FilterConstants, memory: EskfMemory, baro: BaroSample) 
 
 
 def fuse_mag(constants: FilterConstants, memory: EskfMemory, mag: MagSample) -> EskfMemory:
-    """A magnetometer reading, fused as a heading only (EKF2's heading fusion): the field
+    """A magnetometer reading, fused as a heading (EKF2's heading fusion): the field
     levelled with the estimate's roll and pitch gives a yaw, compared with the estimate's.
 
-    Why heading only: a full-vector fusion would let a disturbed field (motor currents,
-    steel nearby) pull the roll and pitch, which gravity and the GPS determine better;
-    here H has no component outside yaw's direction, so the field can only move roll and
-    pitch through their correlation with yaw. The yaw's Jacobian: with the world-frame
-    error R dtheta, d(yaw) = h_w . R dtheta, h_w = (tan(pitch) cos(yaw), tan(pitch)
-    sin(yaw), 1) (ZYX kinematics), so H = (R^T h_w)^T on the attitude error. Noise:
-    mag_noise_gauss over the horizontal field; gate EKF2_HDG_GATE. Before alignment the
-    readings are summed for the initial heading."""
+    Why a heading, not the field's three components: one scalar, gated on its own, so a
+    disturbed field (motor currents, steel nearby) is one rejected heading. Its row
+    (:func:`heading_row`) is the measured heading's derivative: levelled with the
+    estimate's tilt, the heading depends on the tilt error too (by tan(dip) = 2 at the
+    default home), and a row along the yaw alone (``settings.mag_heading_tilt_rows`` off:
+    ``h_w = (tan(pitch) cos(yaw), tan(pitch) sin(yaw), 1)`` on the world-frame error, the
+    ZYX yaw's own derivative) credits that share to the yaw and the gyro bias: at full
+    tilt and early in a flight it ran the gyro bias 5 deg/s off and the yaw 13 deg.
+    Noise: mag_noise_gauss over the horizontal field; gate EKF2_HDG_GATE. Before alignment
+    the readings are summed for the initial heading."""
     if not memory.alignment.aligned:
         alignment = memory.alignment
         fx, fy, fz = alignment.field_sum
@@ -212,10 +245,13 @@ def fuse_mag(constants: FilterConstants, memory: EskfMemory, mag: MagSample) -> 
     roll, pitch, yaw = quat_to_euler(nominal.quaternion)
     measured = tilt_compensated_yaw(mag.field_gauss, roll, pitch, constants.declination)
     y = wrap_pi(measured - yaw)
-    tp = math.tan(pitch)
-    hn, he = tp * math.cos(yaw), tp * math.sin(yaw)
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm_rows(nominal.quaternion)
-    h = [r00 * hn + r10 * he + r20, r01 * hn + r11 * he + r21, r02 * hn + r12 * he + r22]
+    if s.mag_heading_tilt_rows:
+        h = heading_row(nominal.quaternion, roll, pitch, constants.field_ned)
+    else:
+        tp = math.tan(pitch)
+        hn, he = tp * math.cos(yaw), tp * math.sin(yaw)
+        h = [r00 * hn + r10 * he + r20, r01 * hn + r11 * he + r21, r02 * hn + r12 * he + r22]
     pht = covariance[:, 6:9].dot(h)  # as covariance.propagate: dot, the same product as @
     p6, p7, p8 = pht[6:9].tolist()
     variance = h[0] * p6 + h[1] * p7 + h[2] * p8 + constants.heading_variance
@@ -225,6 +261,38 @@ def fuse_mag(constants: FilterConstants, memory: EskfMemory, mag: MagSample) -> 
     return EskfMemory(m.time_s, nominal, covariance, m.pending, m.pending_steps, m.motion, m.history, m.history_index,
                       m.alignment, m.gps, m.gps_vel, m.gps_pos, m.gps_hgt, m.baro,
                       _record(m.mag, ratio, accepted, m.time_s), m.const_pos, m.accel_clipped)
+
+
+def heading_row(q: tuple[float, float, float, float], roll: float, pitch: float,
+                field_ned: tuple[float, float, float]) -> list[float]:
+    """The heading measurement's row on the body-frame attitude error dtheta.
+
+    The measured heading is ``g(b) = declination - atan2(y1, x2)`` of the body field ``b``
+    levelled with the *estimate's* roll and pitch (:func:`tilt_compensated_yaw`), so it
+    depends on the tilt error as well as on the yaw error: where the field dips (63.5 deg
+    at the default home, down / horizontal = 2), a roll error of 1 deg reads as a heading
+    error of about 2 deg. The innovation is ``g(b_measured) - g(b_predicted)``, with the
+    predicted field ``b = R{q (x) q{dtheta}}^T m = b_est + [b_est]x dtheta`` (Sola 2017,
+    eq. 185, the rotation's first order), and ``g(b_predicted)`` the estimate's yaw for the
+    model field; so ``H = grad g(b_est)^T [b_est]x`` (one row, three columns: states 6-8).
+    """
+    w, x, y, z = q
+    mn, me, md = field_ned
+    # b = R^T m (rows of R^T: the body axes in NED)
+    bx = (1.0 - 2.0 * (y * y + z * z)) * mn + 2.0 * (x * y + w * z) * me + 2.0 * (x * z - w * y) * md
+    by = 2.0 * (x * y - w * z) * mn + (1.0 - 2.0 * (x * x + z * z)) * me + 2.0 * (y * z + w * x) * md
+    bz = 2.0 * (x * z + w * y) * mn + 2.0 * (y * z - w * x) * me + (1.0 - 2.0 * (x * x + y * y)) * md
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    y1 = cr * by - sr * bz
+    x2 = cp * bx + sp * (sr * by + cr * bz)
+    n2 = x2 * x2 + y1 * y1
+    # grad g = -(x2 grad y1 - y1 grad x2) / n2, grad y1 = (0, cr, -sr), grad x2 = (cp, sp sr, sp cr)
+    gx = y1 * cp / n2
+    gy = -(x2 * cr - y1 * sp * sr) / n2
+    gz = -(-x2 * sr - y1 * sp * cr) / n2
+    # g^T [b]x = (b x g)^T... as a row: (g . [b]x)_j = sum_i g_i [b]x_ij
+    return [gy * bz - gz * by, gz * bx - gx * bz, gx * by - gy * bx]
 
 
 def _gated_update(covariance: Any, nominal: Nominal, pht: Any, variance: float, y: float,

@@ -65,6 +65,7 @@ class FilterConstants(NamedTuple):
     gyro_range: float
     declination: float  # rad
     heading_variance: float  # rad^2
+    field_ned: tuple[float, float, float]  # the earth's field the settings give, gauss NED
 
 
 def filter_constants(settings: EskfSettings, origin: tuple[float, float, float]) -> FilterConstants:
@@ -74,9 +75,13 @@ def filter_constants(settings: EskfSettings, origin: tuple[float, float, float])
                                       s.baro_bias_noise_m_rts)
     length = math.ceil(s.history_s / (s.imu_period_s * COVARIANCE_STEPS)) + 2
     period = s.imu_period_s * COVARIANCE_STEPS
+    declination, inclination = math.radians(s.mag_declination_deg), math.radians(s.mag_inclination_deg)
+    horizontal = s.mag_strength_gauss * math.cos(inclination)
+    field = (horizontal * math.cos(declination), horizontal * math.sin(declination),
+             s.mag_strength_gauss * math.sin(inclination))
     return FilterConstants(s, origin, noise, noise * period, period, length, s.gravity_mps2,
-                           s.accel_range_mps2, s.gyro_range_radps, math.radians(s.mag_declination_deg),
-                           s.heading_noise_rad * s.heading_noise_rad)
+                           s.accel_range_mps2, s.gyro_range_radps, declination,
+                           s.heading_noise_rad * s.heading_noise_rad, field)
 
 
 def _still_alignment() -> Alignment:

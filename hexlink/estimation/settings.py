@@ -73,7 +73,12 @@ class EskfSettings:
         0.5) and accuracies (arm_max_eph_m, arm_max_epv_m).
     GPS latency: ``gps_latency_compensation`` compares a fix with the state at its time of
         validity (off: with the current state, for comparison), over ``history_s`` of past
-        motion.
+        motion; ``gps_delay_rows`` fuses it with the rows that relate it to the current
+        error state through the delay (:mod:`hexlink.estimation.delay`; off: the current
+        state's components, for comparison).
+    Heading: ``mag_heading_tilt_rows`` fuses the magnetic heading with its full derivative
+        on the attitude error, tilt included (:func:`hexlink.estimation.fusion.heading_row`;
+        off: along the yaw alone, EKF2's simplification, for comparison).
     Sensor ranges: IMU readings are clipped to them, as the sensor itself saturates
         (ICM-20602 / BMI088 full scale 16 g, 2000 deg/s).
     """
@@ -127,6 +132,8 @@ class EskfSettings:
     arm_max_epv_m: float = 5.0
     require_gps: bool = True
     gps_latency_compensation: bool = True
+    gps_delay_rows: bool = True
+    mag_heading_tilt_rows: bool = True
     mag_declination_deg: float = 3.0
     mag_inclination_deg: float = 63.5
     mag_strength_gauss: float = 0.48
