@@ -145,3 +145,32 @@ def test_the_heading_row_is_the_measured_headings_derivative(euler):
     vertical = np.array(_body_field(q, (0.0, 0.0, 1.0)))
     assert float(np.dot(row, vertical)) == pytest.approx(1.0, abs=1e-9)
     assert np.linalg.norm(row) > 1.5
+
+
+# --- a clipped sample ------------------------------------------------------------------------
+
+
+def test_a_clipped_sample_makes_the_velocity_uncertain_by_the_rail():
+    """A touchdown's stop beyond the accelerometer's 16 g (docs/sensors.md): the clipped
+    axis's velocity variance grows by (range dt)^2, so the next GPS velocity is inside its
+    gate; an unclipped sample of the same size less adds only the process noise. The gyro
+    likewise on the attitude."""
+    import eskf_flights
+
+    from hexlink.estimation.filter import Eskf
+    from hexlink.estimation.settings import EskfSettings
+    from hexlink.measurements import ImuSample
+
+    flight = eskf_flights.make_flight("hover", 4.0, seed=2)
+    memory = eskf_flights.fly(flight).memories[-1]
+    eskf = Eskf(eskf_flights.ORIGIN, EskfSettings())
+    t = memory.time_s + 0.004
+    rail = EskfSettings().accel_range_mps2
+    inside = eskf.predict(memory, ImuSample(t, (0.0, 0.0, -0.99 * rail), (0.0, 0.0, 0.0)))
+    beyond = eskf.predict(memory, ImuSample(t, (0.0, 0.0, -5.0 * rail), (0.0, 0.0, 40.0)))
+    grown = np.diag(beyond.covariance) - np.diag(inside.covariance)
+    assert beyond.accel_clipped == inside.accel_clipped + 1
+    level_down = abs(np.array(beyond.covariance)[5, 5] - np.array(inside.covariance)[5, 5])
+    assert level_down == pytest.approx((rail * 0.004) ** 2, rel=0.05)  # body z is down, the hover level
+    assert grown[8] == pytest.approx((EskfSettings().gyro_range_radps * 0.004) ** 2, rel=0.05)
+    assert abs(grown[3]) < 1e-3 * level_down and abs(grown[6]) < 1e-3 * grown[8]

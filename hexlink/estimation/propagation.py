@@ -128,8 +128,14 @@ def predict(constants: FilterConstants, memory: EskfMemory, imu: ImuSample) -> E
     w0, w1, w2 = imu.gyro_radps
     gyro = (_clip(w0, w_range), _clip(w1, w_range), _clip(w2, w_range))
     clipped = memory.accel_clipped
-    if accel[0] != a0 or accel[1] != a1 or accel[2] != a2:
+    covariance = memory.covariance
+    accel_clip = (accel[0] != a0, accel[1] != a1, accel[2] != a2)
+    gyro_clip = (gyro[0] != w0, gyro[1] != w1, gyro[2] != w2)
+    if accel_clip[0] or accel_clip[1] or accel_clip[2]:
         clipped += 1
+    if accel_clip[0] or accel_clip[1] or accel_clip[2] or gyro_clip[0] or gyro_clip[1] or gyro_clip[2]:
+        covariance = _clipped_noise(covariance, memory.nominal.quaternion, accel_clip, gyro_clip,
+                                    a_range * dt, w_range * dt)
     v0 = memory.nominal.velocity_ned_mps
     nominal, (tx, ty, tz), (dvn, dve, dvd) = propagate(memory.nominal, accel, gyro, dt, constants.gravity)
     v1 = nominal.velocity_ned_mps
@@ -144,11 +150,11 @@ def predict(constants: FilterConstants, memory: EskfMemory, imu: ImuSample) -> E
     steps = memory.pending_steps + 1
     time_s = imu.time_s
     if steps < COVARIANCE_STEPS:
-        return EskfMemory(time_s, nominal, memory.covariance, pending, steps, motion, memory.history,
+        return EskfMemory(time_s, nominal, covariance, pending, steps, motion, memory.history,
                           memory.history_index, memory.alignment, memory.gps, memory.gps_vel, memory.gps_pos,
                           memory.gps_hgt, memory.baro, memory.mag, memory.const_pos, clipped)
     index = memory.history_index
-    covariance = _propagated(constants, memory.covariance, nominal, pending, index % SYMMETRIZE_EVERY == 0)
+    covariance = _propagated(constants, covariance, nominal, pending, index % SYMMETRIZE_EVERY == 0)
     history = memory.history
     entry = (time_s, *motion)
     history = (*history[:index], entry, *history[index + 1:])
@@ -159,6 +165,34 @@ def predict(constants: FilterConstants, memory: EskfMemory, imu: ImuSample) -> E
     if in_const_pos_mode(constants, memory) and time_s - memory.const_pos.last_fused_s >= CONST_POS_PERIOD_S:
         memory = _fuse_const_pos(constants, memory)
     return memory
+
+
+def _clipped_noise(covariance: Any, quaternion: tuple[float, float, float, float],
+                   accel_clip: tuple[bool, bool, bool], gyro_clip: tuple[bool, bool, bool],
+                   dv_rail: float, dtheta_rail: float) -> Any:
+    """A sample clipped on some axes: what lay beyond the sensor's range is unknown, so
+    the velocity (and attitude) may be off by more than the noise says. As EKF2 does when
+    its accelerometer clips (the process noise of that axis raised for the sample), the
+    clipped axes' increment is taken as unknown by as much again as the rail gives, one
+    standard deviation of ``range dt`` per clipped body axis: ``P_vv += R D R^T``,
+    ``P_tt += D'``. A touchdown the ground stops within a step (docs/sensors.md) clips a
+    16 g accelerometer above 0.6 m/s; with this, the next GPS velocity is within its gate
+    and brings the velocity back, where without it the filter kept sliding at the speed it
+    touched down with."""
+    p = covariance.copy()
+    if accel_clip[0] or accel_clip[1] or accel_clip[2]:
+        r = dcm_rows(quaternion)
+        var = dv_rail * dv_rail
+        d = (var if accel_clip[0] else 0.0, var if accel_clip[1] else 0.0, var if accel_clip[2] else 0.0)
+        for i in range(3):
+            for j in range(3):
+                p[3 + i, 3 + j] += (r[3 * i] * d[0] * r[3 * j] + r[3 * i + 1] * d[1] * r[3 * j + 1]
+                                    + r[3 * i + 2] * d[2] * r[3 * j + 2])
+    var = dtheta_rail * dtheta_rail
+    for i in range(3):
+        if gyro_clip[i]:
+            p[6 + i, 6 + i] += var
+    return p
 
 
 def _propagated(constants: FilterConstants, covariance: Any, nominal: Nominal,
