@@ -9,6 +9,7 @@ tests/test_estimate_mode.py.
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -51,7 +52,7 @@ def fly_apart(offsets: list[float], steps: int):
         history.append(estimate)
     v0, v1 = np.array(history[0].velocity_ned_mps), np.array(estimate.velocity_ned_mps)
     displacement = sum(0.5 * (np.array(a.velocity_ned_mps) + np.array(b.velocity_ned_mps)) * DT
-                       for a, b in zip(history[:-1], history[1:]))
+                       for a, b in pairwise(history))
     motion = (*displacement, *(v1 - v0))
     return start_error, error(true, estimate), delay_rows(estimate.quaternion, estimate.velocity_ned_mps, motion,
                                                           steps * DT, G)
@@ -123,7 +124,11 @@ def test_the_heading_row_is_the_measured_headings_derivative(euler):
     (to 1e-5), and it has tilt columns wherever the field dips (a roll error reads as a
     heading error), which a row along the yaw alone does not have."""
     from hexlink.estimation.fusion import heading_row
-    from hexlink.estimation.nominal import _times_normalized, quat_from_rotation_vector, tilt_compensated_yaw
+    from hexlink.estimation.nominal import (
+        _times_normalized,
+        quat_from_rotation_vector,
+        tilt_compensated_yaw,
+    )
     from hexlink.geometry import euler_to_quat, quat_to_euler
 
     declination, inclination, strength = math.radians(3.0), math.radians(63.5), 0.48
