@@ -272,8 +272,11 @@ def test_the_omni_pair_on_its_filter_flies_the_in_process_flight():
     in_process = fly_omni(mission_to_waypoints(mission), "geometric", OmniHexParams(),
                           RunConfig(state_source="estimate", sensor_seed=1))
     assert run.status.value == in_process.status.value == "completed"
-    assert run.flight_time_s == pytest.approx(in_process.flight_time_s, abs=0.02)
-    assert run.offset.max == pytest.approx(in_process.offset.max, abs=0.01)
+    # Not to the bit: the link carries the controls as float32, so the true states part by
+    # micrometres and the sensors sample them; the omni's 2 deg arrival test then moves an
+    # arrival by a few periods (0.16 s of 40 with the current filter).
+    assert run.flight_time_s == pytest.approx(in_process.flight_time_s, rel=0.01)
+    assert run.offset.max == pytest.approx(in_process.offset.max, abs=0.05)
 
 
 def _test2():
