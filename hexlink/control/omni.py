@@ -402,7 +402,7 @@ class OmniController:
         if response is None:
             # At the thrust limits the law's steady force (the weight's support, its integral
             # or disturbance estimate) is kept and the rest scaled (omni_allocation).
-            keep = quat_rotate(quat_conjugate(state.quaternion), self._hold_force_ned(memory, response is not None))
+            keep = quat_rotate(quat_conjugate(state.quaternion), self._hold_force_ned(memory, False))
             allocation = allocate(force, torque, self.model, keep)
             thrusts, scale = list(allocation.thrusts_n), allocation.scale
             given = scale < 1.0
