@@ -235,6 +235,8 @@ def test_a_take_off_point_a_gps_error_away_is_where_the_vehicle_stands():
     from hexlink.control.arrival import inside_radius
 
     assert route.take_off and build_route(home, [Waypoint(home), up]).take_off
+    tilted = build_route(home, [Waypoint((0.5, 0.0, -0.5), roll_rad=0.26), up])  # a pose to fly to
+    assert tilted.vertices[1] == home and not tilted.take_off
     assert inside_radius(route, 1, 3.0, 2.0, 0.0)
     for other in (build_route(believed, [Waypoint((8.0, 0.0, 0.0)), up]),
                   build_route(believed, [Waypoint((0.0, 0.0, 0.0), landing=True), up]),

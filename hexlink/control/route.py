@@ -90,7 +90,7 @@ def build_route(
     flying on an estimate believes it stands up to the GPS's error away from the mission's
     home (PX4 sets home where the estimate is at arming for the same reason).
 
-    The take-off point is arrived at once (``Route.take_off``): a landed vehicle cannot move
+    The take-off point, unless it asks for a tilt, is arrived at once (``Route.take_off``): a landed vehicle cannot move
     along the ground to a point its estimate puts it a GPS error from, nor turn on the spot
     to a heading the waypoint asks for (the plants' ground holds it, as friction holds a
     real one); it leaves it by climbing to the next waypoint. A start exactly on the first
@@ -105,7 +105,9 @@ def build_route(
     for i, wp in enumerate(waypoints):
         position = _vec3(wp.position_ned_m)
         if i == 0 and not wp.landing and _take_off_point(vertices[0], position):
-            take_off = True
+            # A pose item's tilt (seed 001's roll and pitch) is a pose to fly to, not a
+            # take-off: it is arrived at by radius and attitude, from where the vehicle stands.
+            take_off = wp.roll_rad == 0.0 and wp.pitch_rad == 0.0
             position = vertices[0]
         vertices.append(position)
         yaw.append(wp.yaw_rad)
