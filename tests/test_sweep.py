@@ -231,8 +231,11 @@ def test_a_recorded_command_flies_its_row_again_to_the_bit(tmp_path, hop):
     result, _ = run_options.fly(run_options.parse_argv(argv[2:]))
     assert result.offset.max == float(row["offset_max_m"])
     # The command line itself, in a shell: the same figures as hexsim run --json rounds them.
+    # Its exit status says whether the run completed (1: it did not), and that depends on
+    # the drawn seeds, which depend on the mission's path, a temporary one: either will do.
     shown = subprocess.run(hexsim_command(*argv[1:], "--json"), capture_output=True, text=True, timeout=120,
-                           check=True)
+                           check=False)
+    assert shown.returncode == (0 if row["outcome"] == "completed" else 1), shown.stderr
     summary = json.loads(shown.stdout.strip().splitlines()[-1])
     assert summary["offset_m"]["max"] == round(float(row["offset_max_m"]), 5)
 
