@@ -75,7 +75,7 @@ from typing import Any, NamedTuple
 from hexlink.airframe import Airframe, PlanarHexParams
 from hexlink.control.omni_allocation import gamma_frd
 from hexlink.control.route import Route
-from hexlink.geometry import Vec3
+from hexlink.geometry import Vec3, quat_rotate
 from hexlink.mission.feasibility import GROUND_LEVEL_M
 from hexlink.state import VehicleState
 
@@ -213,9 +213,7 @@ class Lift(NamedTuple):
             fx += thrust * axis[0]
             fy += thrust * axis[1]
             fz += thrust * axis[2]
-        w, x, y, z = quaternion[0], quaternion[1], quaternion[2], quaternion[3]
-        down = 2.0 * (x * z - w * y) * fx + 2.0 * (y * z + w * x) * fy + (1.0 - 2.0 * (x * x + y * y)) * fz
-        return -down / self.weight_n
+        return -quat_rotate(quaternion, (fx, fy, fz))[2] / self.weight_n
 
 
 def touchdown_lift(airframe: Airframe) -> Lift:

@@ -400,10 +400,13 @@ class OmniController:
             command, memory = self._five_rotor_command(state, memory, command, response.fault.rotor)
         force, torque, memory = self._wrench(state, memory, command, response is not None)
         if response is None:
-            # At the thrust limits the law's steady force (the weight's support, its integral
-            # or disturbance estimate) is kept and the rest scaled (omni_allocation).
-            keep = quat_rotate(quat_conjugate(state.quaternion), self._hold_force_ned(memory, False))
-            allocation = allocate(force, torque, self.model, keep)
+            allocation = allocate(force, torque, self.model)
+            if allocation.saturated:
+                # At the thrust limits the law's steady force (the weight's support, its
+                # integral or disturbance estimate) is kept and the rest scaled
+                # (omni_allocation); only then is it needed.
+                keep = quat_rotate(quat_conjugate(state.quaternion), self._hold_force_ned(memory, False))
+                allocation = allocate(force, torque, self.model, keep)
             thrusts, scale = list(allocation.thrusts_n), allocation.scale
             given = scale < 1.0
         else:
