@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from hexlink.airframe import Airframe, OmniHexParams
 from hexlink.control import path as path_loop
@@ -258,8 +258,8 @@ class ControlStep(NamedTuple):
     """One control step of a plan (:func:`control_step`)."""
 
     thrusts_n: list[float]
-    memory: object
-    info: object
+    memory: Any
+    info: Any
     progress: FlightProgress | None
     flying: bool
     touchdown: ContactMemory = CONTACT_START

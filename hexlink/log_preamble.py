@@ -58,7 +58,7 @@ import zlib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 from urllib.parse import quote, unquote
 
 from pymavlink.dialects.v20 import common as mavlink2
@@ -197,7 +197,7 @@ def preamble_messages(
     out += _param_messages(params)
     out += _mission_messages(mission)
     if home is not None:
-        out.append(telemetry.home_position(tuple(home), 0))
+        out.append(telemetry.home_position(cast("tuple[float, float, float]", tuple(home)), 0))
     out += _statustext(PREAMBLE_PREFIX + "preamble end")
     return out
 
@@ -371,7 +371,7 @@ class _TextAssembler:
 
 def _waypoint(tokens: Mapping[str, str]) -> Waypoint:
     return Waypoint(
-        position_ned_m=_vector(tokens["ned"]),
+        position_ned_m=cast("tuple[float, float, float]", _vector(tokens["ned"])),
         yaw_rad=_optional_float(tokens.get("yaw", "none")),
         hold_s=float(tokens.get("hold", "0.0")),
         acceptance_radius_m=_optional_float(tokens.get("radius", "none")),
@@ -499,8 +499,8 @@ class LogDecoder:
             controller=tokens.pop("controller"),
             control_period_s=control_period_s,
             params=params,
-            mission=Mission(mission_items, home or (0.0, 0.0, 0.0)),
-            home=home,
+            mission=Mission(mission_items, cast("tuple[float, float, float]", home or (0.0, 0.0, 0.0))),
+            home=cast("tuple[float, float, float] | None", home),
             version=tokens.pop("version", ""),
             options=MappingProxyType(tokens),
             notes=notes,

@@ -164,7 +164,7 @@ class RunResult:
     def summary_dict(self) -> dict:
         """The object ``hexsim run --json`` prints (issue: flight core, item 7; issue 3 adds
         ``negative_thrust_fraction`` and ``segments`` for the omni airframe)."""
-        out = {
+        out: dict[str, Any] = {
             "status": self.status.value,
             "reason": self.reason,
             "flight_time_s": round(self.flight_time_s, 4),

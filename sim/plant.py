@@ -427,20 +427,21 @@ class PlantServer:
             physics.reset()
 
     def _send_state(self, now: float, fresh: bool) -> list[tuple[bytes, Address]]:
-        new_state = fresh or self._state_datagram is None
-        if new_state:
-            self._state_datagram = self._pack_state()
+        datagram = self._state_datagram
+        new_state = fresh or datagram is None
+        if datagram is None or fresh:
+            datagram = self._state_datagram = self._pack_state()
             self._state_time_us = self.time_us
         elif self._signing is not None:
             # The same state, signed again: the companion refuses a copy as a replay, and
             # in lockstep it must see the re-send to answer it again.
-            self._state_datagram = resigned(self._state_datagram, self._signing)
+            datagram = self._state_datagram = resigned(datagram, self._signing)
         self.timers.sent(now, new_state, self.steps)
         peer = self.pairing.peer
         if peer is None:
             return []
         self.counters.states_sent += 1
-        return [(self._state_datagram, peer)]
+        return [(datagram, peer)]
 
     def _send_held(self, now: float) -> list[tuple[bytes, Address]]:
         """Paced lockstep: the state made when its controls came, now that it is due."""

@@ -475,16 +475,22 @@ def test_on_a_signed_plant_link_only_signed_injections_count_and_a_resent_one_is
 # --- the companion and the plant joined without sockets -----------------------------------------
 
 
-class _Core(CompanionCore):
-    """The core with its fault-tolerant seam watched: (rotor, effectiveness, time_s, steps)."""
+class _SeamWatch:
+    """The core's fault-tolerant seam watched from its ``on_step`` hook: (rotor,
+    effectiveness, time_s, steps before the step) of each failure the core learnt at a
+    control step (it hands each to :meth:`CompanionCore.controller_failure_report` before the
+    controller steps). A hook, not a subclass: the compiled build's core is a native class,
+    which an interpreted class cannot extend."""
 
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
+    def __init__(self) -> None:
+        self.core: CompanionCore | None = None
         self.seam: list[tuple] = []
 
-    def controller_failure_report(self, rotor: int, effectiveness: float, time_s: float) -> None:
-        self.seam.append((rotor, effectiveness, time_s, self.steps))
-        super().controller_failure_report(rotor, effectiveness, time_s)
+    def __call__(self, record) -> None:
+        core = self.core
+        assert core is not None
+        for report in core.reported_failures[len(self.seam):]:
+            self.seam.append((report.rotor, report.effectiveness, report.time_s, core.steps - 1))
 
 
 def _gcs_packets(command_long) -> list[Packet]:
@@ -499,13 +505,16 @@ def _hover_with_failure(inject_at_s: float | None, *, log=None, lose_answer_at_s
     """Take off to 5 m and hover, with the companion and the lockstep plant joined in this
     process (wall clock = sim time); at ``inject_at_s`` a ground station's
     ``failure motor off -i 6`` reaches the companion between two steps. Returns the states,
-    the core and the plant."""
+    the core, the plant and the seam watch."""
     airframe = load_airframe("planar-hex")
     vehicle = Vehicle("planar-hex")
     plant = PlantServer(airframe, lockstep=True, say=lambda line: None)
     plant.reset_counter = 0
-    core = _Core(vehicle, airframe, "path", plant_address=COMPANION, log=log, say=lambda line: None,
-                 gcs_mav=mavutil.mavlink.MAVLink(None, srcSystem=1, srcComponent=1), start_wall_s=0.0)
+    watch = _SeamWatch()
+    core = CompanionCore(vehicle, airframe, "path", plant_address=COMPANION, log=log, say=lambda line: None,
+                         gcs_mav=mavutil.mavlink.MAVLink(None, srcSystem=1, srcComponent=1), start_wall_s=0.0,
+                         on_step=watch)
+    watch.core = core
     wall = 0.0
     outbox = []
     for send in core.tick(wall):
@@ -536,15 +545,15 @@ def _hover_with_failure(inject_at_s: float | None, *, log=None, lose_answer_at_s
             continue
         outbox += plant.handle(split_frames(answers[0]), COMPANION, wall)
         outbox += plant.poll(wall)
-    return states, core, plant
+    return states, core, plant, watch
 
 
 def test_the_failure_reaches_the_seam_and_the_plant_at_the_same_control_step():
-    states, core, plant = _hover_with_failure(3.0, end_s=3.2)
+    states, core, plant, watch = _hover_with_failure(3.0, end_s=3.2)
     [report] = core.reported_failures
     assert report.rotor == 6 and report.effectiveness == 0.0
     # Reported at the first step after the command, before the controller stepped on it...
-    assert core.seam == [(6, 0.0, report.time_s, round(report.time_s / 0.004))]
+    assert watch.seam == [(6, 0.0, report.time_s, round(report.time_s / 0.004))]
     assert 3.0 < report.time_s <= 3.004 + 1e-9
     # ... and applied by the plant from that very state.
     assert plant.rotor_effectiveness[5] == 0.0 and plant.counters.injections_applied == 1
@@ -557,17 +566,17 @@ def test_the_failure_reaches_the_seam_and_the_plant_at_the_same_control_step():
 
 
 def test_a_failure_at_a_given_control_step_gives_the_same_flight_on_every_run():
-    first, _, _ = _hover_with_failure(3.0, end_s=3.6)
-    second, _, _ = _hover_with_failure(3.0, end_s=3.6)
-    healthy, _, _ = _hover_with_failure(None, end_s=3.6)
+    first, _, _, _ = _hover_with_failure(3.0, end_s=3.6)
+    second, _, _, _ = _hover_with_failure(3.0, end_s=3.6)
+    healthy, _, _, _ = _hover_with_failure(None, end_s=3.6)
     assert first == second
     assert first != healthy and first[:750] == healthy[:750]  # the same until the failure (3.0 s)
     # Lost packets change nothing: a lost answer carrying the injection is re-sent whole with
     # the re-sent state; a lost ACK makes the companion send the injection again 0.1 s later,
     # which the plant acknowledges without a second announcement.
-    lost_answer, core, plant = _hover_with_failure(3.0, lose_answer_at_s=3.004, end_s=3.6)
+    lost_answer, core, plant, _ = _hover_with_failure(3.0, lose_answer_at_s=3.004, end_s=3.6)
     assert lost_answer == first and core.resent_answers == 1
-    lost_ack, core, plant = _hover_with_failure(3.0, lose_ack=True, end_s=3.6)
+    lost_ack, core, plant, _ = _hover_with_failure(3.0, lose_ack=True, end_s=3.6)
     assert lost_ack == first
     assert core.injections_sent == 2 and core.injections_acknowledged == 1 and plant.counters.injections_applied == 1
 
@@ -575,7 +584,7 @@ def test_a_failure_at_a_given_control_step_gives_the_same_flight_on_every_run():
 def test_the_log_holds_the_injection_before_the_controls_and_still_replays(tmp_path):
     path = tmp_path / "failure.tlog"
     with TlogWriter(path) as log:
-        _, core, _ = _hover_with_failure(3.0, log=log, end_s=4.0)
+        _, core, _, _ = _hover_with_failure(3.0, log=log, end_s=4.0)
     records = list(read_tlog(path, types=("COMMAND_LONG", "COMMAND_ACK", "STATUSTEXT", "HIL_ACTUATOR_CONTROLS")))
     kinds = [(msg.get_type(), getattr(msg, "target_component", None)) for _, msg in records]
     to_plant = kinds.index(("COMMAND_LONG", PLANT_COMPONENT_ID))

@@ -24,15 +24,27 @@ NAV_BITS = (m.MAV_SYS_STATUS_SENSOR_3D_GYRO | m.MAV_SYS_STATUS_SENSOR_3D_ACCEL |
 ESTIMATE_BITS = m.MAV_SYS_STATUS_SENSOR_GPS | m.MAV_SYS_STATUS_AHRS | m.MAV_SYS_STATUS_PREARM_CHECK
 
 
-class NavigatedVehicle(Vehicle):
+class NavigatedVehicle:
     """A vehicle whose every observed control step is followed by ``make(now_s)``'s report,
-    as the companion's estimate mode does."""
+    as the companion's estimate mode does. A wrapper, not a subclass: the compiled build's
+    :class:`Vehicle` is a native class, which an interpreted class cannot extend."""
 
-    make = staticmethod(lambda t: report(t, status(UNALIGNED), (NOT_ALIGNED,)))
+    def __init__(self, kind: str) -> None:
+        object.__setattr__(self, "vehicle", Vehicle(kind))
+        object.__setattr__(self, "make", lambda t: report(t, status(UNALIGNED), (NOT_ALIGNED,)))
 
     def observe(self, state, thrusts_n, progress, now_s):
-        out = super().observe(state, thrusts_n, progress, now_s)
-        return out + self.on_navigation(self.make(now_s), now_s)
+        out = self.vehicle.observe(state, thrusts_n, progress, now_s)
+        return out + self.vehicle.on_navigation(self.make(now_s), now_s)
+
+    def __getattr__(self, name):
+        return getattr(self.vehicle, name)
+
+    def __setattr__(self, name, value) -> None:
+        if name == "make":
+            object.__setattr__(self, name, value)
+        else:
+            setattr(self.vehicle, name, value)
 
 
 class Gcs:

@@ -78,7 +78,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable, Collection, Iterable, Sequence
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 from hexlink.airframe import Airframe
 from hexlink.battery_link import read_battery_status
@@ -96,7 +96,7 @@ from hexlink.companion.ground_stations import (
     Link,
     Send,
 )
-from hexlink.companion.injections import FailureReport, InjectionFigures, InjectionRelay
+from hexlink.companion.injections import FailureReport, InjectionRelay
 from hexlink.companion.log_store import TlogStore
 from hexlink.companion.pacing import (
     DEFAULT_GCS_BURST_BYTES,
@@ -140,10 +140,10 @@ class StepRecord(NamedTuple):
 
     state: VehicleState
     thrusts_n: list[float]
-    info: object | None  # the controller's step info (None: motors off, no controller step)
+    info: Any  # the controller's step info (None: motors off, no controller step)
     progress: FlightProgress | None
     plan: FlightPlan
-    controller: object | None
+    controller: Any
     # The plant's true state at that step (ODOMETRY), which estimate mode does not fly on
     # but a judge measures the flight by; the same as ``state`` in truth mode.
     truth: VehicleState | None = None
@@ -164,11 +164,11 @@ def make_vehicle(airframe: Airframe, home: tuple[float, float, float] | None = N
     if home is None:
         return Vehicle(airframe.kind, system_id=system_id, require_signing=require_signing, motors=motors,
                        hover_thrust_n=hover)
-    return Vehicle(airframe.kind, tuple(home), system_id=system_id, require_signing=require_signing, motors=motors,
+    return Vehicle(airframe.kind, cast("tuple[float, float, float]", tuple(home)), system_id=system_id, require_signing=require_signing, motors=motors,
                    hover_thrust_n=hover)
 
 
-class CompanionCore(GroundStationFigures, InjectionFigures):
+class CompanionCore(GroundStationFigures):
     """The companion without sockets (see the module docstring for the rules).
 
     Parameters
@@ -314,7 +314,8 @@ class CompanionCore(GroundStationFigures, InjectionFigures):
         for i, (raws, fields, sensor, gps) in enumerate(batch):
             state = None if fields is None else state_from_odometry(fields)
             self.last_truth = state
-            if self.navigation is not None and state is not None and odometry_time_us(fields) != self._answered_us:
+            if (self.navigation is not None and state is not None
+                    and odometry_time_us(cast("tuple[Any, ...]", fields)) != self._answered_us):
                 # Estimate mode: every new state's samples go through the filter (those too
                 # far behind to step included), and the estimate is what is flown on.
                 state = self.navigation.on_samples(sensor, gps)
@@ -525,6 +526,21 @@ class CompanionCore(GroundStationFigures, InjectionFigures):
         rebuilt later (a new plan) takes it over from there (:func:`hexlink.controllers.plan_memory`).
         """
         self.slot.report_failure(rotor, effectiveness, time_s)
+
+    @property
+    def reported_failures(self) -> list[FailureReport]:
+        """Every rotor failure learnt, oldest first (for a controller rebuilt later, tests)."""
+        return self._injections.reported
+
+    @property
+    def injections_sent(self) -> int:
+        """Failure injections sent to the plant, re-sends included."""
+        return self._injections.sent
+
+    @property
+    def injections_acknowledged(self) -> int:
+        """The plant's COMMAND_ACKs accepting an injection."""
+        return self._injections.acknowledged
 
     @property
     def controller(self) -> Any:

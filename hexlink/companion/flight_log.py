@@ -10,7 +10,7 @@ parameters, the mission, home) changed since the last one.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
-from typing import Any, NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol, cast
 
 from hexlink.log_preamble import preamble_messages
 from hexlink.params import Params
@@ -75,7 +75,8 @@ class FlightLog:
         if force or key != self._preamble_key:
             self._preamble_key = key
             self.write_messages(preamble_messages(facts.airframe_name, facts.controller_name, params,
-                                                  facts.mission, facts.home, facts.control_period_s,
+                                                  facts.mission, cast("tuple[float, float, float]", facts.home),
+                                                  facts.control_period_s,
                                                   facts.motor_tau_s, dict(facts.navigation)))
 
     def forget_preamble(self) -> None:

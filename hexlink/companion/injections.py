@@ -24,7 +24,7 @@ from hexlink.plant_link import (
 )
 from hexlink.vehicle.failure_injection import FailureInjected
 
-__all__ = ["FailureReport", "InjectionFigures", "InjectionRelay"]
+__all__ = ["FailureReport", "InjectionRelay"]
 
 _ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 
@@ -121,25 +121,3 @@ class InjectionRelay:
         else:
             self._say(f"the plant refused the failure injection for rotor {rotor} "
                       f"(MAV_RESULT {result})", mavlink.MAV_SEVERITY_WARNING)
-
-
-class InjectionFigures:
-    """The injections' figures, read from ``self._injections`` (an :class:`InjectionRelay`):
-    what the companion core reports of the rotor failures it learnt and passed on."""
-
-    _injections: InjectionRelay
-
-    @property
-    def reported_failures(self) -> list[FailureReport]:
-        """Every rotor failure learnt, oldest first (for a controller rebuilt later, tests)."""
-        return self._injections.reported
-
-    @property
-    def injections_sent(self) -> int:
-        """Failure injections sent to the plant, re-sends included."""
-        return self._injections.sent
-
-    @property
-    def injections_acknowledged(self) -> int:
-        """The plant's COMMAND_ACKs accepting an injection."""
-        return self._injections.acknowledged
