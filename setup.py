@@ -131,6 +131,7 @@ COMPILED_MODULES = [
     "hexlink/vehicle/offboard.py",
     "hexlink/vehicle/outbox.py",
     "hexlink/vehicle/reporter.py",
+    "hexlink/vehicle/runner_commands.py",
     "hexlink/vehicle/state_watch.py",
     "sim/flight_judge.py",
     "sim/plant.py",

@@ -38,8 +38,9 @@ from typing import TYPE_CHECKING
 from fastcrc import crc16
 
 from hexlink.errors import HexlinkError
-from hexlink.signing import SignatureFirst, SigningState, SuspectTimestamp, setup_signing
+from hexlink.signing import SigningState, SuspectTimestamp, setup_signing
 from hexlink.wire import (
+    LinkMAVLink,
     MessageLayout,
     Packet,
     crc_extra_bytes,
@@ -89,14 +90,6 @@ _SIGNATURE_LEN = 13
 _IFLAG_SIGNED = 0x01
 _EXTRA_BYTES = crc_extra_bytes()
 _mcrf4xx = crc16.mcrf4xx
-
-
-class _LinkMAVLink(SignatureFirst, mavlink.MAVLink):
-    """The dialect's parser with the signature checked before the stream timestamp moves
-    (pymavlink 2.4.50 moves it first: one forged packet with a far-future timestamp would
-    lock the genuine sender out; see :class:`hexlink.signing.SignatureFirst`)."""
-
-
 
 
 @dataclass
@@ -205,7 +198,7 @@ class UdpEndpoint:
         self.peers: dict[tuple[int, int], Address] = {}
         self.push_to = tuple(push_to)
         self.decode_ids = None if decode_ids is None else frozenset(decode_ids)
-        self.mav = _LinkMAVLink(None, srcSystem=src_system, srcComponent=src_component)
+        self.mav = LinkMAVLink(None, srcSystem=src_system, srcComponent=src_component)
         if signing_key is not None:
             self._setup_signing(signing_key, accept_unsigned)
         self._sock = _bound_socket(bind)

@@ -18,7 +18,10 @@ from typing import Any, ClassVar, NamedTuple
 from fastcrc import crc16
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from hexlink.signing import SignatureFirst
+
 __all__ = [
+    "LinkMAVLink",
     "MessageLayout",
     "Packet",
     "WireMessage",
@@ -39,6 +42,14 @@ _IFLAG_SIGNED = 0x01
 _CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mavlink.mavlink_map.items()}
 _EXTRA_BYTES = {msgid: bytes((extra,)) for msgid, extra in _CRC_EXTRA.items()}  # as the checksum takes it
 _mcrf4xx = crc16.mcrf4xx
+
+
+class LinkMAVLink(SignatureFirst, mavlink.MAVLink):
+    """The dialect's parser with the signature checked before the stream timestamp moves
+    (pymavlink 2.4.50 moves it first: one forged packet with a far-future timestamp would
+    lock the genuine sender out; see :class:`hexlink.signing.SignatureFirst`). Here, not in
+    :mod:`hexlink.link`: a class extending pymavlink's must stay interpreted, and the link is
+    compiled (setup.py)."""
 
 
 class Packet(NamedTuple):

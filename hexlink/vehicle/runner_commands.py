@@ -33,11 +33,13 @@ class RunnerCommands:
     _outbox: Outbox
     _rotor_failure_mode: str
 
-    if TYPE_CHECKING:  # the facade's own
-        @property
-        def mode(self) -> str: ...
+    # The facade's own (defined here too, so that the compiled build's classes know them).
+    @property
+    def mode(self) -> str:
+        raise NotImplementedError
 
-        def _drain(self) -> list: ...
+    def _drain(self) -> list:
+        raise NotImplementedError
 
     def arm(self, now_s: float) -> str | None:
         """Arm; None on success, else the reason it was refused (one sentence)."""
