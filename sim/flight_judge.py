@@ -32,6 +32,7 @@ from hexlink.control.omni import DEFAULT_ATTITUDE_TOLERANCE_RAD
 from hexlink.control.route import Route
 from hexlink.geometry import quat_to_euler
 from hexlink.metrics import OffsetSummary, polyline_distance, summarize_offsets
+from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 from sim.failure_watch import FailureFigures, on_ground
 from sim.rotors import MotorFailure
@@ -93,6 +94,11 @@ class RunConfig:
     sensor_seed: int = 0
     gps_outages_s: tuple[tuple[float, float], ...] = ()  # no GPS fix in these (start, end) s
     home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
+
+    def __reduce__(self) -> tuple[type, tuple]:
+        # Pickled by its init fields (hexlink.pickling): compiled, a frozen dataclass has no
+        # __dict__ for pickle and copy to restore.
+        return reduce_by_init(self)
 
 
 @dataclass
@@ -156,6 +162,11 @@ class RunResult:
     state_source: str = "truth"
     estimate_errors: dict | None = None
     alignment_s: float | None = None
+
+    def __reduce__(self) -> tuple[type, tuple]:
+        # Pickled by its init fields (hexlink.pickling): compiled, a frozen dataclass has no
+        # __dict__ for pickle and copy to restore.
+        return reduce_by_init(self)
 
     @property
     def realtime_factor(self) -> float:

@@ -61,10 +61,11 @@ import random
 import sys
 import time
 from collections.abc import Callable, Sequence
+from typing import Protocol
 
 from hexlink.airframe import Airframe
 from hexlink.battery_link import PLANT_BATTERY_PERIOD_S
-from hexlink.link import Address, UdpEndpoint, mavlink, resigned
+from hexlink.link import Address, Packet, UdpEndpoint, mavlink, resigned
 from hexlink.plant_link import COMMAND_LONG_ID, CONTROLS_LAYOUT, PLANT_COMPONENT_ID
 from hexlink.sensor_spec import SensorSpec
 from hexlink.signing import signing_timestamp
@@ -479,9 +480,22 @@ _MAX_DATAGRAMS_PER_PASS = 256  # then should_stop and the signing clock get a lo
 _MIN_DATAGRAMS_PER_PASS = 16
 
 
+class DatagramPort(Protocol):
+    """What :func:`serve` uses of its endpoint: a :class:`hexlink.link.UdpEndpoint`, or a
+    test's stand-in (a protocol, so that the compiled build takes either)."""
+
+    def wait(self, timeout_s: float) -> bool: ...
+
+    def receive_bytes_nowait(self) -> tuple[bytes, Address] | None: ...
+
+    def parse(self, data: bytes, address: Address) -> list[Packet]: ...
+
+    def send_bytes(self, data: bytes, address: Address) -> bool: ...
+
+
 def serve(
     server: PlantServer,
-    endpoint: UdpEndpoint,
+    endpoint: DatagramPort,
     should_stop: Callable[[], bool],
     *,
     drop: float = 0.0,

@@ -24,6 +24,7 @@ margins (README material); ``--quick`` only the delay tables.
 
 from __future__ import annotations
 
+import copy
 import math
 import sys
 import time
@@ -315,9 +316,7 @@ def _apparent_loss(window, memory: FaultMemory, t: float, best: float, best_at: 
 
 
 def _copy_land(land: LandDetector) -> LandDetector:
-    copy = LandDetector()
-    copy.__dict__.update(land.__dict__)
-    return copy
+    return copy.copy(land)
 
 
 def _angle(a: Sequence[float], b: Sequence[float]) -> float:

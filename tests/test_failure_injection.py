@@ -367,11 +367,17 @@ def companion():
     c.close()
 
 
+
+def _notes(server: PlantServer) -> list[str]:
+    """What ``server`` said: the list whose ``append`` it was given as ``say`` (read through
+    the method, not an attribute set on the server: the compiled build's server has none
+    to spare)."""
+    return server.say.__self__  # type: ignore[attr-defined]
+
 def _airborne_plant(airframe=PARAMS, **kw) -> PlantServer:
     """A lockstep planar plant paired with COMPANION, the vehicle 5 m up, level, at rest."""
     notes: list[str] = []
     plant = PlantServer(airframe, lockstep=True, say=notes.append, **kw)
-    plant.notes = notes
     plant.x[4] = -5.0  # planar state: down
     return plant
 
@@ -394,7 +400,7 @@ def test_the_plant_applies_an_injection_from_the_state_it_answers_acks_and_annou
     assert (ack.command, ack.result, ack.result_param2, ack.target_system, ack.target_component) == (
         INJECT, ACCEPTED, 6, 1, 1)
     assert text.text == "rotor 6 at 0 % from t = 0.008 s" and text.get_srcComponent() == PLANT_COMPONENT_ID
-    assert plant.notes[-2:] == ["hexsim plant: rotor 6 OFF (0 %) injected by the companion",
+    assert _notes(plant)[-2:] == ["hexsim plant: rotor 6 OFF (0 %) injected by the companion",
                                 "hexsim plant: rotor 6 at 0 % from t = 0.008 s"]
     assert plant.rotor_effectiveness == [1.0] * 5 + [0.0] and plant.counters.injections_applied == 1
     # The same injection again (a re-send): acknowledged, not announced, nothing changes.
@@ -441,12 +447,12 @@ def test_only_the_companion_may_inject_and_what_the_plant_cannot_apply_is_denied
                                    PLANT_COMPONENT_ID, 0)
     [ack] = companion.decode(plant.handle(companion.packets(bad), COMPANION, 0.2))
     assert (ack.command, ack.result) == (INJECT, DENIED)
-    assert plant.notes[-1].startswith("hexsim plant: failure injection refused: there is no rotor 7")
+    assert _notes(plant)[-1].startswith("hexsim plant: failure injection refused: there is no rotor 7")
     # Addressed to another component: not the plant's business.
     other = COMMAND_LONG_LAYOUT.pack(0, 1, 1, float(MOTOR), float(OFF), 6.0, 0.0, 0.0, 0.0, 0.0, INJECT, 1, 1, 0)
     assert plant.handle(companion.packets(other), COMPANION, 0.3) == []
     assert plant.rotor_effectiveness == [1.0] * 6 and plant.counters.injections_applied == 0
-    assert sum("only the plant's companion" in line for line in plant.notes) == 1
+    assert sum("only the plant's companion" in line for line in _notes(plant)) == 1
 
 
 def test_on_a_signed_plant_link_only_signed_injections_count_and_a_resent_one_is_ignored():

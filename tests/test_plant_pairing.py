@@ -96,10 +96,16 @@ def _states(out) -> list[tuple[tuple[str, int], int]]:
     return found
 
 
+
+def _notes(server: PlantServer) -> list[str]:
+    """What ``server`` said: the list whose ``append`` it was given as ``say`` (read through
+    the method, not an attribute set on the server: the compiled build's server has none
+    to spare)."""
+    return server.say.__self__  # type: ignore[attr-defined]
+
 def _plant(**kw) -> PlantServer:
     notes: list[str] = []
     plant = PlantServer(PARAMS, say=notes.append, **kw)
-    plant.notes = notes
     return plant
 
 
@@ -117,7 +123,7 @@ def test_the_first_valid_heartbeat_pairs_and_a_stranger_gets_nothing_and_changes
     assert not plant.admits(B, 0.5)
     assert plant.steps == 0 and plant.thrusts_n == [0.0] * 6 and plant.peer == A
     assert plant.counters.foreign_datagrams == 5 and plant.counters.controls_applied == 0
-    assert plant.notes == [("hexsim plant: ignoring 127.0.0.1:40002: not the plant's companion 127.0.0.1:40001 "
+    assert _notes(plant) == [("hexsim plant: ignoring 127.0.0.1:40002: not the plant's companion 127.0.0.1:40001 "
                             "(its datagrams are counted and dropped)")]  # said once
     assert {address for address, _ in _states(plant.poll(0.5))} == {A}  # the re-send too
     assert _states(plant.handle(wire.controls(0, [HOVER] * 6), A, 0.6)) == [(A, 4000)]
@@ -156,7 +162,7 @@ def test_re_pairing_only_after_the_companion_was_silent_for_the_timeout(wire, lo
     assert plant.peer == A
     out = plant.handle(wire.heartbeat(), B, 4.0)
     assert plant.peer == B and plant.counters.pairings == 2
-    assert plant.notes[-1] == ("hexsim plant: companion 127.0.0.1:40001 silent for 3.0 s: "
+    assert _notes(plant)[-1] == ("hexsim plant: companion 127.0.0.1:40001 silent for 3.0 s: "
                                "paired with 127.0.0.1:40002 instead")
     if lockstep:  # the new companion gets the awaited state at once, and time goes on
         assert _states(out) == [(B, 4000)]
@@ -205,8 +211,8 @@ def test_a_signed_plant_takes_only_valid_fresh_signatures():
     # A signed packet from another source is foreign, not "unsigned".
     assert plant.handle(signed.heartbeat(), B, 0.5) == []
     assert plant.counters.foreign_datagrams == 1 and plant.counters.unsigned_refused == 4
-    assert len(plant.notes) == 2
-    assert plant.notes[0] == ("hexsim plant: refusing packets from 127.0.0.1:40001 without a valid signature: "
+    assert len(_notes(plant)) == 2
+    assert _notes(plant)[0] == ("hexsim plant: refusing packets from 127.0.0.1:40001 without a valid signature: "
                               "the plant link is signed (counted and dropped)")
     signed.close()
 

@@ -57,10 +57,16 @@ def wire():
     w.rx.close()
 
 
+
+def _notes(server: PlantServer) -> list[str]:
+    """What ``server`` said: the list whose ``append`` it was given as ``say`` (read through
+    the method, not an attribute set on the server: the compiled build's server has none
+    to spare)."""
+    return server.say.__self__  # type: ignore[attr-defined]
+
 def _lockstep(**kw) -> PlantServer:
     notes: list[str] = []
     server = PlantServer(PlanarHexParams(), lockstep=True, say=notes.append, **kw)
-    server.notes = notes
     return server
 
 
@@ -93,9 +99,9 @@ def test_lockstep_resends_with_backoff_and_never_blocks(wire):
     plant.handle(wire.controls(0, hover), COMPANION, 1.0)
     plant.poll(1.6)
     plant.poll(1.7)
-    assert len([n for n in plant.notes if "no controls" in n]) == 1
+    assert len([n for n in _notes(plant) if "no controls" in n]) == 1
     plant.handle(wire.controls(4000, hover), COMPANION, 1.8)
-    assert any("back" in n for n in plant.notes)
+    assert any("back" in n for n in _notes(plant))
 
 
 def test_invalid_controls_are_counted_and_the_last_valid_command_stays(wire):

@@ -21,8 +21,6 @@ __all__ = ["STATE_TIMEOUT_S", "StateWatch", "is_usable"]
 STATE_TIMEOUT_S = 0.5
 """A state older than this is no longer valid."""
 
-_FLOATS = {float}
-
 
 def is_usable(state: VehicleState | None) -> bool:
     """True for a state with 13 finite numbers (position, velocity, quaternion, rates)."""
@@ -35,9 +33,14 @@ def is_usable(state: VehicleState | None) -> bool:
         return False
     if len(values) != 13:
         return False
-    if set(map(type, values)) == _FLOATS:  # every control step: a state of plain floats
-        return all(map(math.isfinite, values))
-    return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+    # Every control step: a state of plain floats, each tested as it comes (x - x is 0.0 for
+    # a finite float, NaN for NaN and inf); anything else takes the general test.
+    for value in values:
+        if type(value) is not float:
+            return all(isinstance(v, (int, float)) and math.isfinite(v) for v in values)
+        if value - value != 0.0:
+            return False
+    return True
 
 
 class StateWatch:
