@@ -32,6 +32,7 @@ from hexlink.control.omni import DEFAULT_ATTITUDE_TOLERANCE_RAD
 from hexlink.control.route import Route
 from hexlink.geometry import quat_to_euler
 from hexlink.metrics import OffsetSummary, polyline_distance, summarize_offsets
+from hexlink.pickling import reduce_by_init
 from hexlink.state import VehicleState
 from sim.failure_watch import FailureFigures, on_ground
 from sim.rotors import MotorFailure
@@ -93,6 +94,11 @@ class RunConfig:
     sensor_seed: int = 0
     gps_outages_s: tuple[tuple[float, float], ...] = ()  # no GPS fix in these (start, end) s
     home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
+
+    def __reduce__(self) -> tuple[type, tuple]:
+        # Pickled by its init fields (hexlink.pickling): compiled, a frozen dataclass has no
+        # __dict__ for pickle and copy to restore.
+        return reduce_by_init(self)
 
 
 @dataclass
@@ -157,6 +163,11 @@ class RunResult:
     estimate_errors: dict | None = None
     alignment_s: float | None = None
 
+    def __reduce__(self) -> tuple[type, tuple]:
+        # Pickled by its init fields (hexlink.pickling): compiled, a frozen dataclass has no
+        # __dict__ for pickle and copy to restore.
+        return reduce_by_init(self)
+
     @property
     def realtime_factor(self) -> float:
         return self.sim_time_s / self.wall_s if self.wall_s > 0 else math.inf
@@ -164,7 +175,7 @@ class RunResult:
     def summary_dict(self) -> dict:
         """The object ``hexsim run --json`` prints (issue: flight core, item 7; issue 3 adds
         ``negative_thrust_fraction`` and ``segments`` for the omni airframe)."""
-        out = {
+        out: dict[str, Any] = {
             "status": self.status.value,
             "reason": self.reason,
             "flight_time_s": round(self.flight_time_s, 4),
