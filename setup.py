@@ -143,6 +143,8 @@ COMPILED_MODULES = [
     "sim/plant_pairing.py",
     "sim/plant_injections.py",
     "sim/plant_counters.py",
+    # The battery (issue 15): advanced every control period of the plant.
+    "sim/battery.py",
 ]
 
 def should_compile(setting: str | None, *, editable: bool, mypyc_importable: bool) -> bool:
