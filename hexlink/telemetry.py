@@ -19,6 +19,7 @@ that it packs and signs like any other message (and a parser that registers it i
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 from collections.abc import Mapping, Sequence
@@ -28,7 +29,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from hexlink import __version__
 from hexlink.battery_link import BatteryReading
-from hexlink.geometry import ned_to_geodetic, quat_to_euler
+from hexlink.geometry import LocalGeodetic, quat_to_euler
 from hexlink.motor_outputs import throttle_percent
 from hexlink.state import VehicleState
 
@@ -81,6 +82,13 @@ MSG_PROTOCOL_VERSION = 300
 MSG_AVAILABLE_MODES = 435
 MSG_CURRENT_MODE = 436
 MSG_GPS_GLOBAL_ORIGIN = mavlink2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN
+
+@functools.lru_cache(maxsize=8)
+def _geodetic(home: tuple[float, ...]) -> LocalGeodetic:
+    """The NED -> geodetic conversion about ``home``, made once per home: the streams call
+    it about ten times a second (pymap3d's ned2geodetic costs hundreds of microseconds)."""
+    return LocalGeodetic(home)
+
 
 DEFAULT_RATES_HZ: Mapping[int, float] = {
     MSG_HEARTBEAT: 1.0,
@@ -220,7 +228,7 @@ def global_position_int(
     yaw in centidegrees 0..35999.
     """
     north, east, down = state.position_ned_m
-    lat, lon, alt_amsl = ned_to_geodetic(north, east, down, home)
+    lat, lon, alt_amsl = _geodetic(tuple(home))(north, east, down)
     vn, ve, vd = state.velocity_ned_mps
     _, _, yaw = quat_to_euler(state.quaternion)
     hdg = round(math.degrees(yaw) * 100.0) % 36000 if math.isfinite(yaw) else _UINT16_MAX
@@ -262,7 +270,7 @@ def home_position(home: tuple[float, float, float], time_usec: int,
     ``home`` (lat_deg, lon_deg, alt_amsl_m), which x, y, z give: the origin itself (all 0)
     unless DO_SET_HOME or SET_HOME_POSITION moved the home."""
     north, east, down = home_ned_m
-    lat, lon, alt = home if home_ned_m == (0.0, 0.0, 0.0) else ned_to_geodetic(north, east, down, home)
+    lat, lon, alt = home if home_ned_m == (0.0, 0.0, 0.0) else _geodetic(tuple(home))(north, east, down)
     return mavlink2.MAVLink_home_position_message(
         _clamp_int(lat * 1e7, _INT32_MAX), _clamp_int(lon * 1e7, _INT32_MAX),
         _clamp_int(alt * 1000.0, _INT32_MAX), north, east, down, [1.0, 0.0, 0.0, 0.0],
@@ -307,7 +315,7 @@ def vfr_hud(state: VehicleState, home: tuple[float, float, float],
     ground = math.hypot(vn, ve)
     _, _, yaw = quat_to_euler(state.quaternion)
     heading = round(math.degrees(yaw)) % 360 if math.isfinite(yaw) else 0
-    _, _, alt_amsl = ned_to_geodetic(north, east, down, home)
+    _, _, alt_amsl = _geodetic(tuple(home))(north, east, down)
     throttle = throttle_percent(outputs) if outputs else 0
     return mavlink2.MAVLink_vfr_hud_message(ground, ground, heading, throttle, alt_amsl, -vd)
 
@@ -318,7 +326,7 @@ def altitude(state: VehicleState, home: tuple[float, float, float],
     never jumps: the state), local and relative the height above home (home is the local
     origin), terrain and bottom clearance NaN (no terrain data, no range finder)."""
     north, east, down = state.position_ned_m
-    _, _, alt_amsl = ned_to_geodetic(north, east, down, home)
+    _, _, alt_amsl = _geodetic(tuple(home))(north, east, down)
     return mavlink2.MAVLink_altitude_message(
         time_usec, alt_amsl, alt_amsl, -down, -down, math.nan, math.nan)
 

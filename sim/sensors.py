@@ -44,20 +44,19 @@ from typing import NamedTuple
 import numpy as np
 
 from hexlink.atmosphere import pressure_hpa
+from hexlink.geometry import LocalGeodetic
 from hexlink.measurements import BaroSample, GpsFix, ImuSample, MagSample
 from hexlink.sensor_spec import SensorSpec, SensorSpecError
 from hexlink.state import VehicleState
 from sim.imu_interval import interval_means
 
-__all__ = ["DEFAULT_HOME", "LocalGeodetic", "SensorReadings", "SensorSuite"]
+__all__ = ["DEFAULT_HOME", "SensorReadings", "SensorSuite"]
 
 DEFAULT_HOME = (47.397742, 8.545594, 488.0)
 """PX4 SITL's default home (lat deg, lon deg, alt m AMSL), as ``sim.plant.DEFAULT_HOME``;
 the bundled specs' magnetic field is the WMM's there."""
 
 _BLOCK = 4096  # normals drawn at a time, per stream
-_WGS84_A = 6378137.0
-_WGS84_E2 = (1.0 / 298.257223563) * (2.0 - 1.0 / 298.257223563)
 _IMU, _MAG, _BARO, _GPS, _TURN_ON = range(5)
 
 
@@ -113,49 +112,6 @@ def _markov(rate_hz: float, sigma: float, tau_s: float) -> tuple[float, float]:
     """(a, q) of a first-order Gauss-Markov process sampled at ``rate_hz``: e' = a e + q n."""
     a = math.exp(-1.0 / (rate_hz * tau_s))
     return a, sigma * math.sqrt(-math.expm1(-2.0 / (rate_hz * tau_s)))
-
-
-class LocalGeodetic:
-    """NED metres about ``home`` (lat deg, lon deg, alt m) -> (lat deg, lon deg, alt m) on
-    WGS-84, exactly as :func:`hexlink.geometry.ned_to_geodetic` (pymap3d: NED -> ECEF by the
-    local rotation, ECEF -> geodetic), in a few microseconds.
-
-    ECEF -> geodetic by the fixed-point iteration ``lat = atan2(z + e^2 N(lat) sin(lat), p)``
-    from home's latitude; its error shrinks by about e^2 = 0.0067 per round, so a few rounds
-    reach the last bit for any point near the earth's surface.
-    """
-
-    def __init__(self, home: Sequence[float]) -> None:
-        lat, lon = math.radians(home[0]), math.radians(home[1])
-        self.home_lat_rad = lat
-        sl, cl = math.sin(lat), math.cos(lat)
-        so, co = math.sin(lon), math.cos(lon)
-        n0 = _WGS84_A / math.sqrt(1.0 - _WGS84_E2 * sl * sl)
-        h = float(home[2])
-        self._origin = ((n0 + h) * cl * co, (n0 + h) * cl * so, (n0 * (1.0 - _WGS84_E2) + h) * sl)
-        # Columns: the north, east and down axes of home in ECEF.
-        self._north = (-sl * co, -sl * so, cl)
-        self._east = (-so, co, 0.0)
-        self._down = (-cl * co, -cl * so, -sl)
-
-    def __call__(self, n: float, e: float, d: float) -> tuple[float, float, float]:
-        o, un, ue, ud = self._origin, self._north, self._east, self._down
-        x = o[0] + un[0] * n + ue[0] * e + ud[0] * d
-        y = o[1] + un[1] * n + ue[1] * e + ud[1] * d
-        z = o[2] + un[2] * n + ud[2] * d
-        p = math.sqrt(x * x + y * y)
-        lat = self.home_lat_rad
-        for _ in range(10):
-            s = math.sin(lat)
-            prime = _WGS84_A / math.sqrt(1.0 - _WGS84_E2 * s * s)
-            nxt = math.atan2(z + _WGS84_E2 * prime * s, p)
-            if abs(nxt - lat) < 1e-15:
-                lat = nxt
-                break
-            lat = nxt
-        s, c = math.sin(lat), math.cos(lat)
-        alt = p * c + z * s - _WGS84_A * math.sqrt(1.0 - _WGS84_E2 * s * s)
-        return math.degrees(lat), math.degrees(math.atan2(y, x)), alt
 
 
 class SensorSuite:

@@ -16,13 +16,13 @@ import pytest
 
 from hexlink.airframe import load_airframe
 from hexlink.atmosphere import pressure_altitude_m, pressure_hpa
-from hexlink.geometry import euler_to_quat, ned_to_geodetic, quat_rotate
+from hexlink.geometry import LocalGeodetic, euler_to_quat, ned_to_geodetic, quat_rotate
 from hexlink.sensor_spec import SensorSpec, SensorSpecError, load_sensor_spec
 from hexlink.state import VehicleState
 from sim import omni_hex, planar_hex
 from sim.imu_interval import interval_means
 from sim.plant_model import PlantModel
-from sim.sensors import DEFAULT_HOME, LocalGeodetic, SensorSuite
+from sim.sensors import DEFAULT_HOME, SensorSuite
 from sim.wind import Wind
 
 RATE = 250
