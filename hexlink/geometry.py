@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
 import pymap3d
 
 __all__ = [
@@ -143,9 +144,33 @@ def geodetic_to_ned(
     """Geodetic point to local NED metres about ``home`` = (lat_deg, lon_deg, alt_m).
 
     Both altitudes must be on the same datum (both AMSL, or both relative to home).
+
+    pymap3d's ``geodetic2ned`` (WGS-84: both points to ECEF, the difference rotated into
+    the local frame) written out on floats, operation for operation, so that it gives the
+    same bits (tests/test_geodetic.py) in a few microseconds instead of hundreds: the filter
+    fuses every GPS fix through it. Its one ``hypot`` stays numpy's, which rounds
+    differently from ``math.hypot``.
     """
-    n, e, d = pymap3d.geodetic2ned(lat_deg, lon_deg, alt_m, home[0], home[1], home[2])
-    return float(n), float(e), float(d)
+    x1, y1, z1 = _ecef(lat_deg, lon_deg, alt_m)
+    x2, y2, z2 = _ecef(home[0], home[1], home[2])
+    u, v, w = x1 - x2, y1 - y2, z1 - z2
+    lat0, lon0 = math.radians(home[0]), math.radians(home[1])
+    t = math.cos(lon0) * u + math.sin(lon0) * v
+    east = -math.sin(lon0) * u + math.cos(lon0) * v
+    up = math.cos(lat0) * t + math.sin(lat0) * w
+    north = -math.sin(lat0) * t + math.cos(lat0) * w
+    return north, east, -up
+
+
+def _ecef(lat_deg: float, lon_deg: float, alt_m: float) -> Vec3:
+    """pymap3d's ``geodetic2ecef`` on WGS-84, as it computes it (N from the hypot)."""
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    a, b = _WGS84_A, _WGS84_B
+    prime = a ** 2 / float(np.hypot(a * math.cos(lat), b * math.sin(lat)))
+    x = (prime + alt_m) * math.cos(lat) * math.cos(lon)
+    y = (prime + alt_m) * math.cos(lat) * math.sin(lon)
+    z = (prime * (b / a) ** 2 + alt_m) * math.sin(lat)
+    return x, y, z
 
 
 def ned_to_geodetic(
@@ -156,8 +181,10 @@ def ned_to_geodetic(
     return float(lat), float(lon), float(alt)
 
 
-# WGS-84 (NIMA TR8350.2): semi-major axis and first eccentricity squared.
+# WGS-84 (NIMA TR8350.2): semi-major axis, semi-minor axis as pymap3d gives it, first
+# eccentricity squared.
 _WGS84_A = 6378137.0
+_WGS84_B = 6356752.31424518
 _WGS84_E2 = (1.0 / 298.257223563) * (2.0 - 1.0 / 298.257223563)
 
 
