@@ -147,6 +147,10 @@ COMPILED_MODULES = [
     "sim/battery.py",
 ]
 
+FIRST_GLUE_MODULE = "hexlink/link.py"
+"""Where COMPILED_MODULES's second group (the lockstep glue) begins."""
+
+
 def should_compile(setting: str | None, *, editable: bool, mypyc_importable: bool) -> bool:
     """The decision described in the module docstring; a bad setting or an impossible
     ``HEXLINK_COMPILE=1`` stops the build with one sentence."""
@@ -195,7 +199,14 @@ class _BuildExt(build_ext):
             return
         from mypyc.build import mypycify
 
-        extensions = mypycify(COMPILED_MODULES, opt_level="3", debug_level="0")
+        # Two groups, two shared libraries (mypyc's separate compilation, native calls
+        # between them): the control laws, filter and physics, and the lockstep glue, so
+        # that their C (tens of megabytes) compiles on two cores side by side.
+        glue = COMPILED_MODULES.index(FIRST_GLUE_MODULE)
+        groups = [(COMPILED_MODULES[:glue], "hexlink_laws"), (COMPILED_MODULES[glue:], "hexlink_glue")]
+        extensions = mypycify(COMPILED_MODULES, opt_level="3", debug_level="0", separate=groups)
+        if not self.parallel:
+            self.parallel = 2
         for extension in extensions:
             # Fused multiply-add would round differently from the interpreter (aarch64 has it
             # by default): compiled and interpreted steps must agree to the last bit.
