@@ -266,18 +266,23 @@ class ControlStep(NamedTuple):
 
 
 def control_step(controller, memory, plan: FlightPlan, state: VehicleState,
-                 touchdown: ContactMemory = CONTACT_START, lift: Lift | None = None) -> ControlStep:
+                 touchdown: ContactMemory = CONTACT_START, lift: Lift | None = None,
+                 height_sigma_m: float = 0.0) -> ControlStep:
     """Run the controller on ``state`` if ``plan`` flies (armed, not idle), else zero thrust
     (N, motors 1..6), with the plan's progress (which waypoints are reached).
 
     ``touchdown`` and ``lift`` (:func:`hexlink.ground_contact.touchdown_lift` of the airframe;
     None: judged on the resting evidence alone): a descent onto the route's last vertex on the
     ground is arrived at ground contact (:func:`hexlink.ground_contact.touchdown_info`, the rule the in-process runner follows
-    too); the step returns the contact memory for the next step."""
+    too), its rotors idle once it is maybe landed there; ``height_sigma_m`` (the navigation
+    filter's vertical 1-sigma, 0 on the truth) widens the ground band; the step returns the
+    contact memory for the next step."""
     if not (plan.armed and plan.kind != PlanKind.IDLE and controller is not None):
         return ControlStep([0.0] * 6, memory, None, None, False)
     thrusts, memory, info = controller.step(state, memory)
-    touchdown, info = touchdown_info(touchdown, controller.route, info, state, thrusts, lift)
+    touchdown, info, commanded = touchdown_info(touchdown, controller.route, info, state, thrusts, lift,
+                                                height_sigma_m)
+    thrusts = commanded
     done = bool(info.done)
     reached = len(plan.waypoints) if done else max(0, info.target_index - 1)
     return ControlStep(thrusts, memory, info, FlightProgress(plan.epoch, reached, done), True, touchdown)

@@ -86,6 +86,8 @@ __all__ = [
     "CONTACT_START",
     "GROUND_BAND_M",
     "GROUND_CONTACT",
+    "HEIGHT_SIGMAS",
+    "IDLE_STAGE",
     "LANDED",
     "LOW_THRUST_FRACTION",
     "MAX_CLIMB_RATE_MPS",
@@ -98,11 +100,13 @@ __all__ = [
     "ContactMemory",
     "Lift",
     "contact_step",
+    "ground_band_m",
     "hover_thrust_n",
     "onto_ground_vertex",
     "touchdown_info",
     "touchdown_lift",
     "touchdown_step",
+    "touchdown_thrusts",
 ]
 
 AIRBORNE = 0
@@ -111,7 +115,12 @@ MAYBE_LANDED = 2
 LANDED = 3
 
 GROUND_BAND_M = 0.15
-"""An estimate within this of down = 0 is on the ground's height (the land detector's band)."""
+"""An estimate within this of down = 0 is on the ground's height (the land detector's band),
+at least (:func:`ground_band_m`)."""
+HEIGHT_SIGMAS = 2.0
+"""The band is at least this many of the filter's vertical 1-sigma (:func:`ground_band_m`)."""
+IDLE_STAGE = MAYBE_LANDED
+"""From this stage on, a descent onto a ground vertex idles its rotors (:func:`touchdown_thrusts`)."""
 LOW_THRUST_FRACTION = 0.8
 """Commanded collective thrust at most this share of the hover thrust (module docstring)."""
 MAX_CLIMB_RATE_MPS = 0.25
@@ -147,8 +156,28 @@ CONTACT_START = ContactMemory(AIRBORNE, _NOT_STARTED)
 """The memory of a vehicle not (yet) seen on anything."""
 
 
+def ground_band_m(height_sigma_m: float = 0.0) -> float:
+    """How far above down = 0 an estimate may be and still be on the ground's height, m:
+    :data:`GROUND_BAND_M`, or :data:`HEIGHT_SIGMAS` times ``height_sigma_m`` (the filter's
+    vertical position 1-sigma, sqrt(P_dd), EKF2's ``epv``; 0 on the truth) if that is wider.
+
+    Why it follows the filter: an estimate that puts the vehicle 0.3 m up while its filter
+    is only sure of its height to 0.26 m (paper test 4, omni, on the barometer and the GPS)
+    cannot tell standing from hovering a hand's width up, and the height test must not claim
+    more than the filter knows. PX4's land detector does not judge contact by the estimated
+    height at all (``MulticopterLandDetector::_get_ground_contact_state``: thrust, commanded
+    descent and no motion; a height only from a range finder), for the same reason. At 2
+    sigma a consistent filter's height error on the ground is inside the band 95 % of the
+    time; the rest of the resting evidence (no vertical motion, slow, level, for
+    :data:`BAND_TRIGGER_TIME_S`) is what keeps it from being a claim about flight. On the
+    truth the band is the fixed 0.15 m, as before."""
+    band = HEIGHT_SIGMAS * height_sigma_m
+    return band if band > GROUND_BAND_M else GROUND_BAND_M
+
+
 def contact_step(memory: ContactMemory, now_s: float, thrust_fraction: float, down_m: float,
-                 velocity_ned_mps: Sequence[float], body_rates_radps: Sequence[float]) -> ContactMemory:
+                 velocity_ned_mps: Sequence[float], body_rates_radps: Sequence[float],
+                 height_sigma_m: float = 0.0) -> ContactMemory:
     """One sample of the stages (module docstring).
 
     Parameters
@@ -159,12 +188,14 @@ def contact_step(memory: ContactMemory, now_s: float, thrust_fraction: float, do
     down_m : the estimated NED down position, m (the ground is at 0)
     velocity_ned_mps : (vn, ve, vd), m/s, as the vehicle knows it (its estimate)
     body_rates_radps : (p, q, r), rad/s
+    height_sigma_m : the filter's vertical position 1-sigma, m (0: the truth), which widens
+        the ground band (:func:`ground_band_m`)
     """
     stage, since = memory
     widen = WIDENING if stage >= MAYBE_LANDED else 1.0
     vn, ve, vd = velocity_ned_mps[0], velocity_ned_mps[1], velocity_ned_mps[2]
     pushing = thrust_fraction <= LOW_THRUST_FRACTION
-    contact = ((pushing or down_m > -GROUND_BAND_M) and abs(vd) <= MAX_CLIMB_RATE_MPS * widen
+    contact = ((pushing or down_m > -ground_band_m(height_sigma_m)) and abs(vd) <= MAX_CLIMB_RATE_MPS * widen
                and vn * vn + ve * ve <= MAX_HORIZONTAL_SPEED_MPS * MAX_HORIZONTAL_SPEED_MPS)
     if not contact:
         return CONTACT_START
@@ -242,12 +273,43 @@ def onto_ground_vertex(route: Route, index: int) -> bool:
     return route.vertices[index][2] >= -GROUND_LEVEL_M
 
 
+def touchdown_thrusts(memory: ContactMemory, route: Route, target_index: int,
+                      thrusts_n: Sequence[float]) -> Sequence[float]:
+    """The thrusts (N, one per rotor) to command after the controller asked for ``thrusts_n``
+    on a step whose contact memory so far is ``memory``: zero (idle) once a descent onto the
+    route's ground vertex ``target_index`` is maybe landed (:data:`IDLE_STAGE`), else
+    ``thrusts_n``.
+
+    Why: PX4's position controller stops correcting once the land detector reports ground
+    contact in flight (``MulticopterPositionControl::Run``, ``flying_but_ground_contact``: an
+    empty setpoint, a large downward acceleration so that no thrust is left, the integrals
+    reset), and its landed stage is maybe landed held on with the motors idle (the comment
+    in ``MulticopterLandDetector::_get_landed_state``). Our laws do not know of the ground: one
+    that touched down short of its waypoint (an estimate a few centimetres high on a
+    shallow final leg) goes on pulling towards it, and ``lelkov``'s backstepping law hops
+    the vehicle along the ground faster than :data:`MAX_HORIZONTAL_SPEED_MPS`, which ends
+    the stages before landed, again and again. Idling at maybe landed (the later of PX4's
+    two points: our ground contact may rest on the height band alone) lets it settle, and
+    the idle thrust is itself the pushing evidence, so landed follows a stage later. A false
+    maybe landed in the air drops the vehicle, its vertical speed leaves the widened band at
+    once and the law's thrust comes back at the next step (PX4's "twitch").
+
+    The memory is the one before this step's sample (as PX4's controller acts on the last
+    published land-detected state), so the evidence :func:`touchdown_step` then samples is
+    that of the thrusts actually commanded."""
+    if memory.stage >= IDLE_STAGE and onto_ground_vertex(route, target_index):
+        return [0.0] * len(thrusts_n)
+    return thrusts_n
+
+
 def touchdown_step(memory: ContactMemory, route: Route, target_index: int, state: VehicleState,
-                   thrusts_n: Sequence[float], lift: Lift | None) -> tuple[ContactMemory, bool]:
+                   thrusts_n: Sequence[float], lift: Lift | None,
+                   height_sigma_m: float = 0.0) -> tuple[ContactMemory, bool]:
     """(memory, arrived): whether the controller flying ``route``, its target vertex
     ``target_index``, has arrived on the ground at it after commanding ``thrusts_n`` (N, one
     per rotor) on ``state`` (module docstring). ``lift``: :func:`touchdown_lift`; None (no
-    lift to judge by): the resting evidence alone.
+    lift to judge by): the resting evidence alone. ``height_sigma_m``: the filter's vertical
+    1-sigma (0 on the truth; :func:`ground_band_m`).
 
     Arrived once landed by the stages and, if the vertex has a hold, landed for that long.
     Flying to any other vertex, the memory starts again.
@@ -257,7 +319,7 @@ def touchdown_step(memory: ContactMemory, route: Route, target_index: int, state
     # No lift to judge by: never "pushing", resting in the band is the only evidence.
     fraction = math.inf if lift is None else lift.fraction(thrusts_n, state.quaternion)
     memory = contact_step(memory, state.time_s, fraction, state.position_ned_m[2],
-                          state.velocity_ned_mps, state.body_rates_radps)
+                          state.velocity_ned_mps, state.body_rates_radps, height_sigma_m)
     if memory.stage != LANDED:
         return memory, False
     hold = route.hold_s[target_index]
@@ -265,11 +327,14 @@ def touchdown_step(memory: ContactMemory, route: Route, target_index: int, state
 
 
 def touchdown_info(memory: ContactMemory, route: Route, info: Any, state: VehicleState,
-                   thrusts_n: Sequence[float], lift: Lift | None) -> tuple[ContactMemory, Any]:
-    """(memory, info) after a controller's step: ``info`` (its step info, a NamedTuple with
-    ``target_index`` and ``done``) marked done when :func:`touchdown_step` says it has
-    arrived on the ground."""
-    memory, arrived = touchdown_step(memory, route, info.target_index, state, thrusts_n, lift)
+                   thrusts_n: Sequence[float], lift: Lift | None,
+                   height_sigma_m: float = 0.0) -> tuple[ContactMemory, Any, Sequence[float]]:
+    """(memory, info, thrusts) after a controller's step: the thrusts to command
+    (:func:`touchdown_thrusts`: idle once maybe landed on the descent), and ``info`` (its
+    step info, a NamedTuple with ``target_index`` and ``done``) marked done when
+    :func:`touchdown_step`, judging those thrusts, says it has arrived on the ground."""
+    thrusts = touchdown_thrusts(memory, route, info.target_index, thrusts_n)
+    memory, arrived = touchdown_step(memory, route, info.target_index, state, thrusts, lift, height_sigma_m)
     if arrived and not info.done:
         info = info._replace(done=True)
-    return memory, info
+    return memory, info, thrusts

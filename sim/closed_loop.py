@@ -151,7 +151,10 @@ def _fly(
             judge.begin_landing(truth, land_cause)
         disturbance = noise.sample() if noise is not None else None
         thrusts, memory, info = controller.step(state, memory, disturbance)
-        touchdown, info = touchdown_info(touchdown, controller.route, info, state, thrusts, lift)
+        # Idle once maybe landed on a descent to the ground; the band follows the filter's
+        # vertical uncertainty on the estimate (hexlink.ground_contact).
+        sigma = 0.0 if navigation is None else navigation.height_sigma_m
+        touchdown, info, thrusts = touchdown_info(touchdown, controller.route, info, state, thrusts, lift, sigma)
         watch.on_info(info)
         response = getattr(info, "fault_response", None)
         if navigation is not None and lost_navigation is None and not landing and land_plan_pending is None:

@@ -20,6 +20,7 @@ velocity, roll / pitch and yaw (the issue's accuracy figures).
 from __future__ import annotations
 
 from hexlink.errors import HexlinkError
+from hexlink.estimation.health import vertical_sigma_m
 from hexlink.estimation.memory import EskfMemory
 from hexlink.estimation.stage import EstimationStage, SensorFrame
 from hexlink.sensor_link import as_carried
@@ -60,6 +61,12 @@ class OnboardNavigation:
     def failure(self) -> str | None:
         """The filter's failure verdict now (one sentence), or None while it is healthy."""
         return self.stage.eskf.failure(self.memory)
+
+    @property
+    def height_sigma_m(self) -> float:
+        """The filter's vertical position 1-sigma now, m (sqrt(P_dd), ESTIMATOR_STATUS's
+        pos_vert_accuracy), which the ground-contact band follows."""
+        return vertical_sigma_m(self.memory)
 
     @property
     def position_ned_m(self) -> tuple[float, float, float]:

@@ -233,6 +233,7 @@ class _HighEstimate:
         self.errors = EstimateErrors()
         self.alignment_s = 0.0
         self.position_ned_m = (0.0, 0.0, 0.0)
+        self.height_sigma_m = 0.0  # sure of its height: the fixed band
 
     def estimate(self, plant, truth: VehicleState) -> VehicleState:
         p = truth.position_ned_m

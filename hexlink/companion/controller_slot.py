@@ -101,10 +101,12 @@ class ControllerSlot:
         """Rotor ``rotor`` (1..6) keeps ``effectiveness`` of its thrust from ``time_s``."""
         self.memory = report_failure(self.controller, self.memory, rotor, effectiveness, time_s)
 
-    def step(self, plan: FlightPlan, state: VehicleState) -> tuple[Any, Any, FlightProgress | None, bool]:
-        """One control step: (thrusts N, the step's info, progress, flying)."""
+    def step(self, plan: FlightPlan, state: VehicleState,
+             height_sigma_m: float = 0.0) -> tuple[Any, Any, FlightProgress | None, bool]:
+        """One control step: (thrusts N, the step's info, progress, flying); ``height_sigma_m``:
+        the navigation filter's vertical 1-sigma (0 on the truth), for the ground band."""
         thrusts, self.memory, info, progress, flying, self._touchdown = control_step(
-            self.controller, self.memory, plan, state, self._touchdown, self._lift)
+            self.controller, self.memory, plan, state, self._touchdown, self._lift, height_sigma_m)
         return thrusts, info, progress, flying
 
     def _rebuild(self, plan: FlightPlan, state: VehicleState, params: Params | None) -> None:

@@ -46,6 +46,7 @@ __all__ = [
     "failure",
     "ready_to_arm",
     "status",
+    "vertical_sigma_m",
 ]
 
 # ESTIMATOR_STATUS_FLAGS (MAVLink common.xml)
@@ -96,6 +97,13 @@ def _accuracies(memory: EskfMemory) -> tuple[float, float]:
     vertical = p.item(2 * N_STATES + 2)
     return (math.sqrt(horizontal) if horizontal > 0.0 else 0.0,
             math.sqrt(vertical) if vertical > 0.0 else 0.0)
+
+
+def vertical_sigma_m(memory: EskfMemory) -> float:
+    """The vertical position 1-sigma, m: sqrt(P_dd) (EKF2's ``epv``, ESTIMATOR_STATUS's
+    pos_vert_accuracy), 0 for a non-positive variance."""
+    vertical = memory.covariance.item(2 * N_STATES + 2)
+    return math.sqrt(vertical) if vertical > 0.0 else 0.0
 
 
 def _time_since_gps(memory: EskfMemory) -> float:
