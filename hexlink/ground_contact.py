@@ -13,8 +13,9 @@ The stages (:func:`contact_step`), each entered once its evidence has held for
 :data:`STAGE_S`, a third of :data:`TRIGGER_TIME_S` (PX4's LNDMC_TRIG_TIME, 1 s):
 
 1. ground contact: the commanded collective thrust at most :data:`LOW_THRUST_FRACTION` of
-   the hover thrust (pushing), or the estimate within :data:`GROUND_BAND_M` of the ground
-   (resting: then each stage takes a third of :data:`BAND_TRIGGER_TIME_S`); and the
+   the hover thrust (pushing), or the estimate within :func:`ground_band_m` of the ground
+   (:data:`GROUND_BAND_M`, or 2 sigma of the filter's height if wider; resting: then each
+   stage takes a third of :data:`BAND_TRIGGER_TIME_S`); and the
    vertical speed at most :data:`MAX_CLIMB_RATE_MPS` (LNDMC_Z_VEL_MAX) and the horizontal
    speed at most :data:`MAX_HORIZONTAL_SPEED_MPS` (LNDMC_XY_VEL_MAX);
 2. maybe landed: ground contact, and roll and pitch rates at most :data:`MAX_ROTATION_RADPS`
@@ -41,6 +42,12 @@ detector's 0.3 m/s band, within LNDMC_XY_VEL_MAX. A vehicle can be in that band 
 too (``px4`` skims the ground for the last second of its sloped final leg on test 4 in
 truth mode, 0.6 m short of the waypoint at 0.4 m/s, and then reaches it), so resting takes
 :data:`BAND_TRIGGER_TIME_S`, as PX4 falls back to 8 s of evidence where it has less to go by.
+
+Once maybe landed on a descent onto a ground waypoint the rotors idle
+(:func:`touchdown_thrusts`), as PX4's position controller stops correcting at ground contact:
+a law that touched down short of its waypoint would otherwise drag the vehicle along the
+ground towards it (``lelkov`` on paper test 4 on its filter, faster than
+:data:`MAX_HORIZONTAL_SPEED_MPS`), ending the stages each time before landed.
 
 Two users, one rule:
 
@@ -274,7 +281,7 @@ def onto_ground_vertex(route: Route, index: int) -> bool:
 
 
 def touchdown_thrusts(memory: ContactMemory, route: Route, target_index: int,
-                      thrusts_n: Sequence[float]) -> Sequence[float]:
+                      thrusts_n: list[float]) -> list[float]:
     """The thrusts (N, one per rotor) to command after the controller asked for ``thrusts_n``
     on a step whose contact memory so far is ``memory``: zero (idle) once a descent onto the
     route's ground vertex ``target_index`` is maybe landed (:data:`IDLE_STAGE`), else
@@ -327,8 +334,8 @@ def touchdown_step(memory: ContactMemory, route: Route, target_index: int, state
 
 
 def touchdown_info(memory: ContactMemory, route: Route, info: Any, state: VehicleState,
-                   thrusts_n: Sequence[float], lift: Lift | None,
-                   height_sigma_m: float = 0.0) -> tuple[ContactMemory, Any, Sequence[float]]:
+                   thrusts_n: list[float], lift: Lift | None,
+                   height_sigma_m: float = 0.0) -> tuple[ContactMemory, Any, list[float]]:
     """(memory, info, thrusts) after a controller's step: the thrusts to command
     (:func:`touchdown_thrusts`: idle once maybe landed on the descent), and ``info`` (its
     step info, a NamedTuple with ``target_index`` and ``done``) marked done when
