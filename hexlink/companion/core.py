@@ -476,8 +476,8 @@ class CompanionCore(GroundStationFigures):
         # Flown on the estimate, the ground band follows the filter's vertical uncertainty
         # (hexlink.ground_contact.ground_band_m), as the in-process runner's does.
         navigation = self.navigation
-        report = None if navigation is None else navigation.report
-        sigma = 0.0 if report is None else report.status.pos_vert_accuracy_m
+        nav_report = None if navigation is None else navigation.report
+        sigma = 0.0 if nav_report is None else nav_report.status.pos_vert_accuracy_m
         thrusts, info, progress, flying = slot.step(plan, state, sigma)
         controls = pack_controls(self.plant_mav, time_us, thrusts, self.airframe, flying)
         self._answered_us = time_us
