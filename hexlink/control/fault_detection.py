@@ -28,8 +28,31 @@ of Abrupt Changes*, 1993, sec. 2.2).
      (Euler angle accelerations, the rotation drag, the cross-coupling and the gyroscopic
      G_r terms; errata 5, 6, 8 of docs/errata.md), at the period's mean rates.
    * Omni (seed 001): the whole FRD wrench (eqs. 11 and 13, ``tau = J dw/dt + w x J w``),
-     taken through eq. 9's exact inverse of Gamma to the thrust each rotor appears to have
-     given; the residual is then per rotor already.
+     less the body drag at the airspeed through the wind learnt so far, taken through eq.
+     9's exact inverse of Gamma to the thrust each rotor appears to have given; the residual
+     is then per rotor already.
+   * Omni wind (``wind_time_constant_s``): at 26 m/s a 5 m/s wind and its gusts move the
+     drag by ``K (2 V w + w^2)``, more than the unseen-wind allowance (step 4) can hide,
+     and an allowance that grew with the airspeed would hide a lost rotor as well. So the
+     detector estimates the wind as the autopilots do without an airspeed sensor, from the
+     drag model and the force (PX4's ``Ekf::fuseDrag``, EKF/drag_fusion.cpp, and ArduPilot's
+     ``NavEKF3_core::FuseDragForces``: a horizontal wind, north and east, the vertical taken
+     as still). Here the thrusts are known, so the residual *force* ``e`` (seen less
+     predicted, in the body) is the drag the model lacks; one Gauss-Newton step on ``D(u) =
+     K |u| u``, ``u = R' (v - w)``, gives the change of wind that explains it
+     (:meth:`FaultDetector._wind_correction`), and the estimate takes ``dt /
+     wind_time_constant_s`` of that step each period: a first-order observer of the
+     disturbance, which is then decoupled from the residual instead of widening the
+     threshold (the disturbance-estimation route of Chen and Patton, *Robust Model-Based
+     Fault Diagnosis for Dynamic Systems*, Kluwer 1999, ch. 3). It learns only while every
+     rotor's CUSUM is at zero, and not once a fault is latched: a loss, once suspected, is
+     not explained away as wind (both EKFs likewise leave out a drag sample whose innovation
+     fails its gate). What separates the two: a drag is a force along the airspeed with no
+     moment (sim.omni_hex), a rotor's loss a force *and* a moment (its column of Gamma),
+     abrupt (the rotor's lag, tens of ms) where the estimate is slow (0.5 s), and a
+     gust's force the estimate follows to within the allowance. A loss gathered too slowly
+     to raise evidence is partly taken as wind, but its moment's share (half of it, the
+     pair's other rotor giving the other half of the force) is never explained away.
 3. **Attribution.** If rotor i keeps the fraction E of its thrust, the residual (predicted
    minus measured) is ``rho m_i c_i``: rho = 1 - E, m_i the rotor's predicted mean thrust,
    c_i its column of the allocation (eq. 34 planar, Gamma omni). Each period gives, per
@@ -87,7 +110,7 @@ from hexlink.control.fault_memory import (
     Seven,
 )
 from hexlink.control.fault_settings import DetectorSettings
-from hexlink.control.omni_allocation import gamma_frd_inverse
+from hexlink.control.omni_allocation import gamma_frd, gamma_frd_inverse
 from hexlink.control.rotor_prediction import (
     LagFactors,
     Six,
@@ -111,6 +134,10 @@ Four = tuple[float, float, float, float]
 _ZERO6: Six = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 _ZERO7: Seven = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 _SQRT3_2 = math.sqrt(3.0) / 2.0
+_ZERO3 = (0.0, 0.0, 0.0)
+# The wind estimate takes the drag's slope as never below its slope at this airspeed (m/s):
+# that slope vanishes with the airspeed (FaultDetector._wind_correction).
+_WIND_MIN_AIRSPEED_MPS = 5.0
 
 
 Model = Union[PlanarHexParams, OmniHexParams]  # noqa: UP007 - a runtime alias on 3.10 too
@@ -146,6 +173,9 @@ class FaultDetector:
     _speed_coeff: float = field(init=False, repr=False, compare=False)
     _limits: tuple[float, float, float] = field(init=False, repr=False, compare=False)
     _spin: Six = field(init=False, repr=False, compare=False)
+    _gamma_force: tuple[Six, Six, Six] = field(init=False, repr=False, compare=False)
+    _drag_coeffs: tuple[float, float, float] = field(init=False, repr=False, compare=False)
+    _wind_rate: float = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.control_period_s) and self.control_period_s > 0.0):
@@ -158,6 +188,9 @@ class FaultDetector:
         columns: list[Four] = [(0.0, 0.0, 0.0, 0.0)] * 6
         gamma_inverse: list[Six] = [_ZERO6] * 6
         info: list[float] = []
+        gamma_force: tuple[Six, Six, Six] = (_ZERO6, _ZERO6, _ZERO6)
+        drag_coeffs = _ZERO3
+        wind_rate = 0.0
         if isinstance(p, OmniHexParams):
             omni = True
             # Eq. 9 maps the measured wrench to rotor thrusts: W = I in thrust space.
@@ -172,6 +205,15 @@ class FaultDetector:
                                     half_rho * p.force_coeff_y * p.area_y_m2, half_rho * p.force_coeff_z * p.area_z_m2)
             thrust_coeff = p.thrust_coeff
             limits = (p.thrust_min_n, p.thrust_max_n, 0.0)  # a NaN command: the rotor stopped
+            # The wind estimate (step 2): Gamma's force rows give the force the predicted
+            # thrusts make, the drag's slope what a change of wind does to the force.
+            forward = gamma_frd(p.arm_m, p.torque_coeff / p.thrust_coeff)
+            gamma_force = (_six(forward[0]), _six(forward[1]), _six(forward[2]))
+            drag_coeffs = (k[5], k[6], k[7])
+            tc = s.wind_time_constant_s
+            # A model without drag: the force says nothing of the wind.
+            dragged = k[5] != 0.0 or k[6] != 0.0 or k[7] != 0.0
+            wind_rate = 1.0 / tc if tc > 0.0 and s.wind_limit_mps > 0.0 and dragged else 0.0
         else:
             omni = False
             # Eq. 34's columns (U1, U2, U3, U4 per newton of rotor i), stored with W applied:
@@ -221,6 +263,9 @@ class FaultDetector:
         object.__setattr__(self, "_limits", limits)
         object.__setattr__(self, "_spin", p.spin_signs if isinstance(p, PlanarHexParams) else _ZERO6)
         object.__setattr__(self, "_lag", self._lag_for(self.control_period_s))
+        object.__setattr__(self, "_gamma_force", gamma_force)
+        object.__setattr__(self, "_drag_coeffs", drag_coeffs)
+        object.__setattr__(self, "_wind_rate", wind_rate)
 
     def __reduce__(self) -> tuple[type, tuple]:
         return reduce_by_init(self)  # picklable when compiled (hexlink.pickling)
@@ -228,7 +273,7 @@ class FaultDetector:
     def initial_memory(self) -> FaultMemory:
         """Memory before the first state: no sample, no evidence, no fault."""
         return FaultMemory(False, False, 0.0, (0.0, 0.0, 0.0), _ZERO7, False, _ZERO6, (_ZERO6, _ZERO6), _ZERO6,
-                           _ZERO6, _ZERO6, _ZERO6, _ZERO6, _ZERO6, 0.0, 0.0, None)
+                           _ZERO6, _ZERO6, _ZERO6, _ZERO6, _ZERO6, 0.0, 0.0, None, _ZERO3)
 
     def step(
         self, state: VehicleState, commanded_thrusts_n: Sequence[float], memory: FaultMemory, in_air: bool = True
@@ -250,7 +295,7 @@ class FaultDetector:
             speeds = rotor_speeds(command, self._speed_coeff)
             fresh = FaultMemory(True, in_air, state.time_s, state.velocity_ned_mps, kinematics, usable, speeds,
                                 (speeds, speeds), command, _ZERO6, _ZERO6, _ZERO6, _ZERO6, _ZERO6, 0.0,
-                                memory.peak_statistic, None)
+                                memory.peak_statistic, None, memory.wind_ned_mps)
             return fresh, None
         dt = state.time_s - memory.time_s
         period = self.control_period_s
@@ -271,20 +316,27 @@ class FaultDetector:
         fractions, drifts = _ZERO6, _ZERO6
         statistic = 0.0
         fault: RotorFault | None = None
+        wind = memory.wind_ned_mps
         if not in_air:
             evidence, numerators, denominators = _ZERO6, _ZERO6, _ZERO6
         elif (memory.in_air and 0.0 < dt <= self.settings.max_period_factor * period
               and usable and memory.kinematics_usable):
             if self._omni:
-                products, informations = self._omni_fits(memory, state, kinematics, mean, dt)
+                products, informations, correction = self._omni_fits(memory, state, kinematics, mean, dt)
             else:
                 products, informations = self._planar_fits(memory, state, kinematics, mean, dt)
+                correction = _ZERO3
             evidence, numerators, denominators, fractions, drifts, statistic, fault = self._accumulate(
                 memory, products, informations, mean, slow, fast, dt, state.time_s)
+            if self._wind_rate > 0.0 and fault is None and max(max(max(max(max(
+                    evidence[0], evidence[1]), evidence[2]), evidence[3]), evidence[4]), evidence[5]) <= 0.0:
+                # The wind learns only while no rotor's evidence is gathering: a lost rotor's
+                # residual, once suspected, is not explained away as wind (step 2).
+                wind = self._learn_wind(wind, correction, dt)
         peak = statistic if statistic > memory.peak_statistic else memory.peak_statistic
         new = FaultMemory(True, in_air, state.time_s, state.velocity_ned_mps, kinematics, usable, end,
                           (slow_end, fast_end), command, evidence, numerators, denominators, fractions, drifts,
-                          statistic, peak, fault)
+                          statistic, peak, fault, wind)
         return new, fault
 
     # --- one period: the loss fits, the CUSUM, the decision ---------------------------------
@@ -376,11 +428,33 @@ class FaultDetector:
         informations = (t1 * t1 * w1, t2 * t2 * w2, t3 * t3 * w3, t4 * t4 * w4, t5 * t5 * w5, t6 * t6 * w6)
         return products, informations
 
+    def _learn_wind(
+        self, wind: tuple[float, float, float], correction: tuple[float, float, float], dt: float
+    ) -> tuple[float, float, float]:
+        """One period of the wind estimate: a step of ``dt / wind_time_constant_s`` along the
+        Newton correction, the result held within ``wind_limit_mps``."""
+        gain = dt * self._wind_rate
+        if gain > 1.0:
+            gain = 1.0
+        wn = wind[0] + gain * correction[0]
+        we = wind[1] + gain * correction[1]
+        wd = wind[2] + gain * correction[2]
+        size = math.sqrt(wn * wn + we * we + wd * wd)
+        limit = self.settings.wind_limit_mps
+        if size > limit:
+            scale = limit / size
+            wn, we, wd = wn * scale, we * scale, wd * scale
+        if not _finite(wn + we + wd):
+            return wind
+        return wn, we, wd
+
     def _omni_fits(
         self, memory: FaultMemory, state: VehicleState, kinematics: Seven, mean: Six, dt: float
-    ) -> tuple[Six, Six]:
+    ) -> tuple[Six, Six, tuple[float, float, float]]:
         """Per rotor, ``m_i (m_i - seen_i)`` and ``m_i^2``, with ``seen`` eq. 9's thrusts for
-        the measured wrench (the thrust each rotor appears to have given)."""
+        the measured wrench (the thrust each rotor appears to have given); and the change of
+        the wind estimate (NED, m/s) that would explain the period's residual force as drag
+        (step 2)."""
         m, g, jx, jy, jz, drag_x, drag_y, drag_z = self._k
         qw0, qx0, qy0, qz0, p0, q0, r0 = memory.kinematics
         qw1, qx1, qy1, qz1, p1, q1, r1 = kinematics
@@ -394,8 +468,11 @@ class FaultDetector:
         ax, ay, az = _to_body(qw0, qx0, qy0, qz0, fn, fe, fd)
         bx, by, bz = _to_body(qw1, qx1, qy1, qz1, fn, fe, fd)
         fx, fy, fz = 0.5 * (ax + bx), 0.5 * (ay + by), 0.5 * (az + bz)
-        # Less the body drag at the period's mean airspeed (the air taken as still).
-        un, ue, ud = 0.5 * (v0[0] + v1[0]), 0.5 * (v0[1] + v1[1]), 0.5 * (v0[2] + v1[2])
+        # Less the body drag at the period's mean airspeed, through the wind learnt so far.
+        wind = memory.wind_ned_mps
+        un = 0.5 * (v0[0] + v1[0]) - wind[0]
+        ue = 0.5 * (v0[1] + v1[1]) - wind[1]
+        ud = 0.5 * (v0[2] + v1[2]) - wind[2]
         ux0, uy0, uz0 = _to_body(qw0, qx0, qy0, qz0, un, ue, ud)
         ux1, uy1, uz1 = _to_body(qw1, qx1, qy1, qz1, un, ue, ud)
         ux, uy, uz = 0.5 * (ux0 + ux1), 0.5 * (uy0 + uy1), 0.5 * (uz0 + uz1)
@@ -419,7 +496,57 @@ class FaultDetector:
             t5 * (t5 - _dot6(g5, fx, fy, fz, tx, ty, tz)),
             t6 * (t6 - _dot6(g6, fx, fy, fz, tx, ty, tz)),
         )
-        return products, (t1 * t1, t2 * t2, t3 * t3, t4 * t4, t5 * t5, t6 * t6)
+        correction = _ZERO3
+        if self._wind_rate > 0.0:
+            correction = self._wind_correction(fx, fy, fz, ux, uy, uz, speed, mean, qw0, qx0, qy0, qz0,
+                                               qw1, qx1, qy1, qz1)
+        return products, (t1 * t1, t2 * t2, t3 * t3, t4 * t4, t5 * t5, t6 * t6), correction
+
+    def _wind_correction(
+        self, fx: float, fy: float, fz: float, ux: float, uy: float, uz: float, speed: float, mean: Six,
+        qw0: float, qx0: float, qy0: float, qz0: float, qw1: float, qx1: float, qy1: float, qz1: float,
+    ) -> tuple[float, float, float]:
+        """The change of the horizontal wind (NED, m/s; down 0) that makes the drag model
+        explain the period's residual force: one Gauss-Newton step on ``D(u) = K |u| u`` at
+        the body airspeed ``u = v - w`` (step 2).
+
+        ``fx, fy, fz`` is the thrust force seen (body, N; the drag at the current wind taken
+        off), ``mean`` the thrusts predicted: their difference ``e`` is the drag the model
+        lacks. Moving the wind by ``dw`` moves the drag by ``-J dw``, ``J = K (|u| I + u u' /
+        |u|)``; with ``A`` J's columns along north and east (in the body), the step solves
+        ``A'A dw = -A'e``. The slope's ``|u| I`` is taken at no less than
+        ``_WIND_MIN_AIRSPEED_MPS``: at zero airspeed J vanishes (a hover where the estimate
+        is still zero would never learn the wind it hovers in), and a smaller step than
+        Newton's there only slows the estimate where the drag is small anyway.
+        """
+        gx, gy, gz = self._gamma_force
+        ex = fx - _dot6(gx, mean[0], mean[1], mean[2], mean[3], mean[4], mean[5])
+        ey = fy - _dot6(gy, mean[0], mean[1], mean[2], mean[3], mean[4], mean[5])
+        ez = fz - _dot6(gz, mean[0], mean[1], mean[2], mean[3], mean[4], mean[5])
+        kx, ky, kz = self._drag_coeffs
+        # North and east in the body at the period's mean attitude (as the force was taken).
+        nx0, ny0, nz0 = _to_body(qw0, qx0, qy0, qz0, 1.0, 0.0, 0.0)
+        nx1, ny1, nz1 = _to_body(qw1, qx1, qy1, qz1, 1.0, 0.0, 0.0)
+        ox0, oy0, oz0 = _to_body(qw0, qx0, qy0, qz0, 0.0, 1.0, 0.0)
+        ox1, oy1, oz1 = _to_body(qw1, qx1, qy1, qz1, 0.0, 1.0, 0.0)
+        nx, ny, nz = 0.5 * (nx0 + nx1), 0.5 * (ny0 + ny1), 0.5 * (nz0 + nz1)
+        ox, oy, oz = 0.5 * (ox0 + ox1), 0.5 * (oy0 + oy1), 0.5 * (oz0 + oz1)
+        inv = 1.0 / speed if speed > 0.0 else 0.0
+        an = (ux * nx + uy * ny + uz * nz) * inv
+        ae = (ux * ox + uy * oy + uz * oz) * inv
+        # J's columns: K (|u| n + u (u . n) / |u|), |u| floored in the first term.
+        sl = speed if speed > _WIND_MIN_AIRSPEED_MPS else _WIND_MIN_AIRSPEED_MPS
+        jnx, jny, jnz = kx * (sl * nx + an * ux), ky * (sl * ny + an * uy), kz * (sl * nz + an * uz)
+        jex, jey, jez = kx * (sl * ox + ae * ux), ky * (sl * oy + ae * uy), kz * (sl * oz + ae * uz)
+        a11 = jnx * jnx + jny * jny + jnz * jnz
+        a12 = jnx * jex + jny * jey + jnz * jez
+        a22 = jex * jex + jey * jey + jez * jez
+        b1 = -(jnx * ex + jny * ey + jnz * ez)
+        b2 = -(jex * ex + jey * ey + jez * ez)
+        det = a11 * a22 - a12 * a12
+        if not det > 0.0:
+            return _ZERO3
+        return (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det, 0.0
 
     # --- the rotors ------------------------------------------------------------------------
 

@@ -71,6 +71,9 @@ class FaultMemory:
     statistic : the largest ``evidence_s`` over the threshold now (1: alarm)
     peak_statistic : the largest ``statistic`` since the detector's ``initial_memory``
     fault : the latched failure, or None
+    wind_ned_mps : omni: the wind the detector has learnt from the residual force (NED, m/s;
+        :mod:`hexlink.control.fault_detection`, step 2), held while a fault is suspected;
+        planar: always zero
 
     Equal memories compare equal; a memory pickles and copies (by its constructor's
     arguments).
@@ -78,13 +81,14 @@ class FaultMemory:
 
     __slots__ = ("command_n", "evidence_s", "fault", "fit_denominator", "fit_numerator", "in_air", "kinematics",
                  "kinematics_usable", "loss_drift", "loss_fraction", "peak_statistic", "rotor_speed_band_radps",
-                 "rotor_speed_radps", "started", "statistic", "time_s", "velocity_ned_mps")
+                 "rotor_speed_radps", "started", "statistic", "time_s", "velocity_ned_mps", "wind_ned_mps")
 
     def __init__(
         self, started: bool, in_air: bool, time_s: float, velocity_ned_mps: tuple[float, float, float],
         kinematics: Seven, kinematics_usable: bool, rotor_speed_radps: Six, rotor_speed_band_radps: tuple[Six, Six],
         command_n: Six, evidence_s: Six, fit_numerator: Six, fit_denominator: Six, loss_fraction: Six,
         loss_drift: Six, statistic: float, peak_statistic: float, fault: RotorFault | None,
+        wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0),
     ) -> None:
         self.started: Final = started
         self.in_air: Final = in_air
@@ -103,12 +107,13 @@ class FaultMemory:
         self.statistic: Final = statistic
         self.peak_statistic: Final = peak_statistic
         self.fault: Final = fault
+        self.wind_ned_mps: Final = wind_ned_mps
 
     def _fields(self) -> tuple[Any, ...]:
         return (self.started, self.in_air, self.time_s, self.velocity_ned_mps, self.kinematics,
                 self.kinematics_usable, self.rotor_speed_radps, self.rotor_speed_band_radps, self.command_n,
                 self.evidence_s, self.fit_numerator, self.fit_denominator, self.loss_fraction, self.loss_drift,
-                self.statistic, self.peak_statistic, self.fault)
+                self.statistic, self.peak_statistic, self.fault, self.wind_ned_mps)
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, FaultMemory) and self._fields() == other._fields()

@@ -46,12 +46,23 @@ class DetectorSettings:
         (the five-rotor matrix detects 4-16 ms later than at 10 m/s). The planar airframe's
         rotors all lift, its drag is along body z and small (0.5 rho C A_z V^2 = 0.42 N at
         10 m/s over six rotors), so its floor stays.
+    wind_time_constant_s : omni: the time constant of the detector's wind estimate (the drag
+        model inverted on the residual force, fault_detection step 2; 0: no estimate, the air
+        taken as still). 0.5 s: moderate turbulence's horizontal gusts (L_u / V, about 5 s at
+        10 m) are followed to about a third of their sigma, while a stopped rotor, whose
+        evidence rises within three periods and then holds the estimate, moves it by under
+        3 % of its loss before that
+    wind_limit_mps : omni: the largest wind the estimate may reach (m/s): a model error the
+        drag cannot explain (a wrong mass at hover) must not grow into a wind that the drag
+        model would then multiply by the airspeed in fast flight
     """
 
     drift_fraction: float = 0.2
     evidence_threshold_s: float = 0.01
     loss_floor_fraction: float = 0.01
     unknown_wind_mps: float = 15.0
+    wind_time_constant_s: float = 0.5
+    wind_limit_mps: float = 20.0
     motor_time_constant_factor: float = 2.0
     max_fraction: float = 1.5
     min_fraction: float = -1.0
@@ -72,6 +83,10 @@ class DetectorSettings:
             raise ValueError(f"loss_floor_fraction must be 0 or more, not {self.loss_floor_fraction!r}")
         if not (math.isfinite(self.unknown_wind_mps) and self.unknown_wind_mps >= 0.0):
             raise ValueError(f"unknown_wind_mps must be 0 or more, not {self.unknown_wind_mps!r}")
+        if not (math.isfinite(self.wind_time_constant_s) and self.wind_time_constant_s >= 0.0):
+            raise ValueError(f"wind_time_constant_s must be 0 or more, not {self.wind_time_constant_s!r}")
+        if not (math.isfinite(self.wind_limit_mps) and self.wind_limit_mps >= 0.0):
+            raise ValueError(f"wind_limit_mps must be 0 or more, not {self.wind_limit_mps!r}")
         if not (math.isfinite(self.drift_fraction) and 0.0 <= self.drift_fraction < 1.0):
             raise ValueError(f"drift_fraction must be at least 0 and below 1, not {self.drift_fraction!r}")
         if not (math.isfinite(self.motor_time_constant_factor) and self.motor_time_constant_factor >= 1.0):
