@@ -44,15 +44,16 @@ of Abrupt Changes*, 1993, sec. 2.2).
      wind_time_constant_s`` of that step each period: a first-order observer of the
      disturbance, which is then decoupled from the residual instead of widening the
      threshold (the disturbance-estimation route of Chen and Patton, *Robust Model-Based
-     Fault Diagnosis for Dynamic Systems*, Kluwer 1999, ch. 3). It learns only while every
-     rotor's CUSUM is at zero, and not once a fault is latched: a loss, once suspected, is
-     not explained away as wind (both EKFs likewise leave out a drag sample whose innovation
-     fails its gate). What separates the two: a drag is a force along the airspeed with no
-     moment (sim.omni_hex), a rotor's loss a force *and* a moment (its column of Gamma),
-     abrupt (the rotor's lag, tens of ms) where the estimate is slow (0.5 s), and a
-     gust's force the estimate follows to within the allowance. A loss gathered too slowly
-     to raise evidence is partly taken as wind, but its moment's share (half of it, the
-     pair's other rotor giving the other half of the force) is never explained away.
+     Fault Diagnosis for Dynamic Systems*, Kluwer 1999, ch. 3). What tells the two apart:
+     a drag is a force along the airspeed with no moment (sim.omni_hex), which eq. 9 gives
+     to the two rotors of a pair alike; a rotor's loss is a force *and* a moment (its column
+     of Gamma: the loss on one rotor of the pair, none on the other), and abrupt (the
+     rotor's lag, tens of ms) where the estimate is slow (0.5 s). So the estimate learns
+     only from a period whose residual has no moment (the two rotors of every pair within
+     ``wind_moment_gate_n`` of each other) while every rotor's CUSUM is at zero, and not
+     once a fault is latched: a loss, once suspected or showing its moment, is not
+     explained away as wind (both EKFs likewise leave out a drag sample whose innovation
+     fails its gate).
 3. **Attribution.** If rotor i keeps the fraction E of its thrust, the residual (predicted
    minus measured) is ``rho m_i c_i``: rho = 1 - E, m_i the rotor's predicted mean thrust,
    c_i its column of the allocation (eq. 34 planar, Gamma omni). Each period gives, per
@@ -488,16 +489,19 @@ class FaultDetector:
         tz = jz * (r1 - r0) * inv_dt + (p * hy - q * hx)
         g1, g2, g3, g4, g5, g6 = self._gamma_inverse
         t1, t2, t3, t4, t5, t6 = mean
-        products = (
-            t1 * (t1 - _dot6(g1, fx, fy, fz, tx, ty, tz)),
-            t2 * (t2 - _dot6(g2, fx, fy, fz, tx, ty, tz)),
-            t3 * (t3 - _dot6(g3, fx, fy, fz, tx, ty, tz)),
-            t4 * (t4 - _dot6(g4, fx, fy, fz, tx, ty, tz)),
-            t5 * (t5 - _dot6(g5, fx, fy, fz, tx, ty, tz)),
-            t6 * (t6 - _dot6(g6, fx, fy, fz, tx, ty, tz)),
-        )
+        r1 = t1 - _dot6(g1, fx, fy, fz, tx, ty, tz)
+        r2 = t2 - _dot6(g2, fx, fy, fz, tx, ty, tz)
+        r3 = t3 - _dot6(g3, fx, fy, fz, tx, ty, tz)
+        r4 = t4 - _dot6(g4, fx, fy, fz, tx, ty, tz)
+        r5 = t5 - _dot6(g5, fx, fy, fz, tx, ty, tz)
+        r6 = t6 - _dot6(g6, fx, fy, fz, tx, ty, tz)
+        products = (t1 * r1, t2 * r2, t3 * r3, t4 * r4, t5 * r5, t6 * r6)
         correction = _ZERO3
-        if self._wind_rate > 0.0:
+        # A drag is a force alone, which eq. 9 gives to the two rotors of a pair alike; what
+        # a pair's rotors differ by is a moment, a rotor's signature that no wind makes: the
+        # wind learns only from residuals without one (step 2).
+        moment = 0.5 * max(max(abs(r1 - r2), abs(r3 - r4)), abs(r5 - r6))
+        if self._wind_rate > 0.0 and moment <= self.settings.wind_moment_gate_n:
             correction = self._wind_correction(fx, fy, fz, ux, uy, uz, speed, mean, qw0, qx0, qy0, qz0,
                                                qw1, qx1, qy1, qz1)
         return products, (t1 * t1, t2 * t2, t3 * t3, t4 * t4, t5 * t5, t6 * t6), correction

@@ -52,6 +52,14 @@ class DetectorSettings:
         10 m) are followed to about a third of their sigma, while a stopped rotor, whose
         evidence rises within three periods and then holds the estimate, moves it by under
         3 % of its loss before that
+    wind_moment_gate_n : omni: the estimate learns only from a period whose residual has no
+        moment beyond this, in newtons per rotor of a pair (half the difference of the two
+        rotors' apparent losses; a drag, a force alone, loads both alike). 0.1 N: what a
+        rotor carrying 0.2 N leaves when it stops; the flights of the tests show up to 0.01 N
+        on the truth, 0.04 N with the plant 10 % heavier and 20 % more inertia, 0.1 N on the
+        navigation filter's rates (default sensors). Without it the estimate took part of
+        the slowly growing loss of an omni rotor 5 in the failure matrix for wind, and found
+        it 16-20 ms later
     wind_limit_mps : omni: the largest wind the estimate may reach (m/s): a model error the
         drag cannot explain (a wrong mass at hover) must not grow into a wind that the drag
         model would then multiply by the airspeed in fast flight
@@ -62,6 +70,7 @@ class DetectorSettings:
     loss_floor_fraction: float = 0.01
     unknown_wind_mps: float = 15.0
     wind_time_constant_s: float = 0.5
+    wind_moment_gate_n: float = 0.1
     wind_limit_mps: float = 20.0
     motor_time_constant_factor: float = 2.0
     max_fraction: float = 1.5
@@ -85,6 +94,8 @@ class DetectorSettings:
             raise ValueError(f"unknown_wind_mps must be 0 or more, not {self.unknown_wind_mps!r}")
         if not (math.isfinite(self.wind_time_constant_s) and self.wind_time_constant_s >= 0.0):
             raise ValueError(f"wind_time_constant_s must be 0 or more, not {self.wind_time_constant_s!r}")
+        if not (math.isfinite(self.wind_moment_gate_n) and self.wind_moment_gate_n >= 0.0):
+            raise ValueError(f"wind_moment_gate_n must be 0 or more, not {self.wind_moment_gate_n!r}")
         if not (math.isfinite(self.wind_limit_mps) and self.wind_limit_mps >= 0.0):
             raise ValueError(f"wind_limit_mps must be 0 or more, not {self.wind_limit_mps!r}")
         if not (math.isfinite(self.drift_fraction) and 0.0 <= self.drift_fraction < 1.0):
