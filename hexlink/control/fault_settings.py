@@ -49,9 +49,11 @@ class DetectorSettings:
     wind_time_constant_s : omni: the time constant of the detector's wind estimate (the drag
         model inverted on the residual force, fault_detection step 2; 0: no estimate, the air
         taken as still). 0.5 s: moderate turbulence's horizontal gusts (L_u / V, about 5 s at
-        10 m) are followed to about a third of their sigma, while a stopped rotor, whose
-        evidence rises within three periods and then holds the estimate, moves it by under
-        3 % of its loss before that
+        10 m) are followed to about a third of their sigma (a first-order filter of an
+        exponentially correlated gust: error variance T / (T + T_u)), well inside the
+        allowance at 26 m/s; a stopped rotor shows its moment (``wind_moment_gate_n``) and
+        then its evidence within a few periods, each of which could move the estimate by
+        under 1 % of the loss
     wind_moment_gate_n : omni: the estimate learns only from a period whose residual has no
         moment beyond this, in newtons per rotor of a pair (half the difference of the two
         rotors' apparent losses; a drag, a force alone, loads both alike). 0.1 N: what a
