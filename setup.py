@@ -205,8 +205,6 @@ class _BuildExt(build_ext):
         glue = COMPILED_MODULES.index(FIRST_GLUE_MODULE)
         groups = [(COMPILED_MODULES[:glue], "hexlink_laws"), (COMPILED_MODULES[glue:], "hexlink_glue")]
         extensions = mypycify(COMPILED_MODULES, opt_level="3", debug_level="0", separate=groups)
-        if not self.parallel:
-            self.parallel = 2
         for extension in extensions:
             # Fused multiply-add would round differently from the interpreter (aarch64 has it
             # by default): compiled and interpreted steps must agree to the last bit.
@@ -219,6 +217,8 @@ class _BuildExt(build_ext):
         self.distribution.reinitialize_command(self)
         self.inplace, self.editable_mode = inplace, editable_mode
         self.ensure_finalized()
+        if not self.parallel:
+            self.parallel = 2  # the two groups side by side (after the re-finalizing, which resets it)
         self._remove_stale_extensions(keep={
             os.path.abspath(os.path.join(self.build_lib, self.get_ext_filename(self.get_ext_fullname(ext.name))))
             for ext in self.extensions})
