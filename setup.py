@@ -99,6 +99,7 @@ COMPILED_MODULES = [
     "sim/estimate_errors.py",
     # The plant link's codec and the plant's outbox and timers: both processes of the
     # lockstep pair run them for every state (issue 13's lockstep speed).
+    "hexlink/message_layout.py",
     "hexlink/frame_packers.py",
     "hexlink/plant_link.py",
     "hexlink/companion/plant_intake.py",

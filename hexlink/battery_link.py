@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from hexlink.wire import MessageLayout
+from hexlink.message_layout import MessageLayout
 
 __all__ = [
     "BATTERY_STATUS_ID",

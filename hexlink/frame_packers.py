@@ -6,7 +6,7 @@ change with each state. :class:`HeadPacker` packs such a message from its varyin
 alone: the constant tail is packed once, when the packer is made, and each packet is one
 ``struct`` call for the MAVLink header and the head, the tail's bytes, and the checksum.
 
-The bytes are exactly what :meth:`hexlink.wire.MessageLayout.pack` (and so pymavlink's
+The bytes are exactly what :meth:`hexlink.message_layout.MessageLayout.pack` (and so pymavlink's
 ``pack``) gives for the same values, sequence number, identity and signing state; the tests
 compare them. A tail must end in a byte that is not zero (ODOMETRY's ``quality`` 100 does):
 MAVLink 2 strips a payload's trailing zeros, and with a fixed last byte the payload's
@@ -21,7 +21,7 @@ from typing import Any
 
 from fastcrc import crc16
 
-from hexlink.wire import MessageLayout, _signature
+from hexlink.message_layout import MessageLayout, packet_signature
 
 __all__ = ["HeadPacker"]
 
@@ -75,6 +75,6 @@ class HeadPacker:
                                  src_component, self._id_low, self._id_high, *head) + self.tail_bytes
         packet = frame + _CRC.pack(_mcrf4xx(self._extra, _mcrf4xx(frame[1:])))
         if signing is not None:
-            packet += _signature(signing, packet)
+            packet += packet_signature(signing, packet)
         return packet
 

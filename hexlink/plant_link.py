@@ -37,8 +37,9 @@ from typing import NamedTuple
 from hexlink.airframe import Airframe
 from hexlink.failures import FAILURE_TYPE_NAMES, MOTOR_FAILURE_TYPES, MOTOR_UNIT, ROTORS
 from hexlink.frame_packers import HeadPacker
+from hexlink.message_layout import MessageLayout
 from hexlink.state import VehicleState
-from hexlink.wire import MessageLayout, mavlink
+from hexlink.wire import mavlink
 
 __all__ = [
     "COMMAND_ACK_ID",

@@ -44,7 +44,8 @@ from dataclasses import dataclass
 
 from hexlink.atmosphere import pressure_altitude_m, pressure_hpa, temperature_c
 from hexlink.measurements import BaroSample, GpsFix, ImuSample, MagSample
-from hexlink.wire import MessageLayout, mavlink
+from hexlink.message_layout import MessageLayout
+from hexlink.wire import mavlink
 
 __all__ = [
     "BARO_FIELDS",

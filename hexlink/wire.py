@@ -8,16 +8,18 @@ names, so ``from hexlink.link import MessageLayout`` keeps working.
 
 from __future__ import annotations
 
-import functools
-import hashlib
-import re
-import struct
 import sys
 from typing import Any, ClassVar, NamedTuple
 
 from fastcrc import crc16
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from hexlink.message_layout import IFLAG_SIGNED as _IFLAG_SIGNED
+from hexlink.message_layout import SIGNATURE_LEN as _SIGNATURE_LEN
+from hexlink.message_layout import V1_MAGIC as _V1
+from hexlink.message_layout import V2_MAGIC as _V2
+from hexlink.message_layout import MessageLayout
+from hexlink.message_layout import packet_signature as _signature
 from hexlink.signing import SignatureFirst
 
 __all__ = [
@@ -34,11 +36,8 @@ __all__ = [
     "split_frames",
 ]
 
-_V1, _V2 = 0xFE, 0xFD
 _V1_OVERHEAD = 8  # magic, len, seq, sys, comp, msgid, crc16
 _V2_OVERHEAD = 12  # magic, len, incompat, compat, seq, sys, comp, msgid(3), crc16
-_SIGNATURE_LEN = 13
-_IFLAG_SIGNED = 0x01
 _CRC_EXTRA = {msgid: cls.crc_extra for msgid, cls in mavlink.mavlink_map.items()}
 _EXTRA_BYTES = {msgid: bytes((extra,)) for msgid, extra in _CRC_EXTRA.items()}  # as the checksum takes it
 _mcrf4xx = crc16.mcrf4xx
@@ -105,25 +104,7 @@ def crc_ok(packet: bytes, msgid: int, trailer: int) -> bool:
     return _mcrf4xx(extra, _mcrf4xx(packet[1:end])) == packet[end] | packet[end + 1] << 8
 
 
-_V2_HEADER = struct.Struct("<BBBBBBBHB")
 
-
-_NUMPY_CODES = {"B": "u1", "b": "i1", "H": "u2", "h": "i2", "I": "u4", "i": "i4", "Q": "u8",
-                "q": "i8", "f": "f4", "d": "f8", "c": "S1", "s": "S"}
-
-
-def _signature(signing, packet: bytes) -> bytes:
-    """The 13-byte signature block of a framed, signed-flagged packet (MAVLink 2 signing:
-    link id, 48-bit timestamp, first 6 bytes of SHA-256(key + packet + link id + timestamp)).
-
-    ``signing`` is a pymavlink ``MAVLinkSigning``: its timestamp is used, then moved on by
-    one tick, as pymavlink's own packer does, so packets packed either way share one
-    strictly increasing stream of timestamps.
-    """
-    stamp = signing.timestamp
-    signing.timestamp = stamp + 1
-    block = bytes((signing.link_id,)) + stamp.to_bytes(6, "little")
-    return block + hashlib.sha256(signing.secret_key + packet + block).digest()[:6]
 
 
 def resigned(data: bytes, signing) -> bytes:
@@ -144,114 +125,6 @@ def resigned(data: bytes, signing) -> bytes:
         out.append(packet)
         i += size
     return b"".join(out)
-
-
-class MessageLayout:
-    """One message type's wire layout, precompiled: pack and unpack without pymavlink objects.
-
-    The 250 Hz messages of the plant link (ODOMETRY, HIL_STATE_QUATERNION,
-    HIL_ACTUATOR_CONTROLS) go through this: the bytes are exactly pymavlink's (MAVLink 2,
-    trailing zeros stripped, signed when given a signing state; tests compare them), at a
-    fraction of the cost. Values are in wire order (pymavlink's ``ordered_fieldnames``,
-    arrays flattened).
-    """
-
-    def __init__(self, msgclass: Any) -> None:  # a pymavlink message class
-        self.msgid: int = msgclass.id
-        self.name: str = msgclass.msgname
-        self.struct: struct.Struct = msgclass.unpacker
-        self.size = self.struct.size
-        self._extra = bytes((msgclass.crc_extra,))
-        self._id_low, self._id_high = self.msgid & 0xFFFF, self.msgid >> 16
-        self._fields = tuple(zip(msgclass.ordered_fieldnames, msgclass.lengths))
-
-    def pack(self, seq: int, src_system: int, src_component: int, *values, signing=None) -> bytes:
-        """The packet of ``values`` (wire order) with the given sequence number and identity;
-        signed with ``signing`` (a pymavlink ``MAVLinkSigning`` with a key) if given."""
-        payload = self.struct.pack(*values).rstrip(b"\x00") or b"\x00"
-        flags = 0 if signing is None else _IFLAG_SIGNED
-        header = _V2_HEADER.pack(_V2, len(payload), flags, 0, seq, src_system, src_component,
-                                 self._id_low, self._id_high)
-        crc = _mcrf4xx(self._extra, _mcrf4xx(payload, _mcrf4xx(header[1:])))
-        packet = header + payload + crc.to_bytes(2, "little")
-        if signing is not None:
-            packet += _signature(signing, packet)
-        return packet
-
-    def unpack(self, raw: bytes) -> tuple:
-        """The values (wire order) of a CRC-checked packet of this type (v1 or v2)."""
-        if raw[0] == _V2:
-            start, end = 10, len(raw) - 2 - (_SIGNATURE_LEN if raw[2] & _IFLAG_SIGNED else 0)
-        else:
-            start, end = 6, len(raw) - 2
-        if end - start >= self.size:  # the whole payload (or more, read up to the type's size)
-            return self.struct.unpack_from(raw, start)
-        payload = raw[start:end]  # MAVLink 2 strips trailing zeros
-        return self.struct.unpack(payload + bytes(self.size - len(payload)))
-
-    @functools.cached_property
-    def dtype(self):
-        """The payload as a numpy structured dtype: the wire fields by pymavlink's names,
-        in wire order, packed, little-endian; arrays as sub-arrays (ODOMETRY's ``q`` is
-        ``(4,) float32``)."""
-        import numpy as np
-
-        tokens = re.findall(r"(\d*)([a-zA-Z?])", self.struct.format.lstrip("<"))
-        if len(tokens) != len(self._fields):
-            raise ValueError(f"{self.name}: its struct format does not match its fields")
-        fields = []
-        for (count, code), (name, _) in zip(tokens, self._fields):
-            n = int(count or 1)
-            if code == "s":
-                fields.append((name, f"S{n}"))
-            else:
-                fields.append((name, "<" + _NUMPY_CODES[code]) if n == 1
-                              else (name, "<" + _NUMPY_CODES[code], (n,)))
-        dtype = np.dtype(fields)
-        if dtype.itemsize != self.size:
-            raise ValueError(f"{self.name}: its numpy layout is not its wire layout")
-        return dtype
-
-    def unpack_many(self, data: bytes, starts, ends):
-        """The values of many CRC-checked packets of this type in ``data`` at once: packet
-        ``k`` is ``data[starts[k]:ends[k]]`` (v1 or v2, signed or not; trailing zeros
-        stripped as MAVLink 2 does). Returns an (N,) structured array of :attr:`dtype`,
-        the same numbers :meth:`unpack` gives, as numpy scalars."""
-        import numpy as np
-
-        starts = np.asarray(starts, dtype=np.int64)
-        ends = np.asarray(ends, dtype=np.int64)
-        arr = np.frombuffer(data, dtype=np.uint8)
-        v2 = arr[starts] == _V2
-        signed = v2 & (arr[np.minimum(starts + 2, len(arr) - 1)] & _IFLAG_SIGNED != 0)
-        first = starts + np.where(v2, 10, 6)
-        length = np.minimum(ends - 2 - np.where(signed, _SIGNATURE_LEN, 0) - first, self.size)
-        if len(starts) and int(first.max()) + self.size > len(arr):  # a window past the end
-            arr = np.concatenate([arr, np.zeros(self.size, dtype=np.uint8)])
-        windows = np.lib.stride_tricks.sliding_window_view(arr, self.size)
-        out = windows[first]  # each payload and what follows it, then what follows zeroed
-        out *= np.arange(self.size) < length[:, None]
-        return out.view(self.dtype).reshape(len(starts))
-
-    def unpack_checked(self, raw: bytes) -> tuple | None:
-        """The values (wire order) of one framed packet of this type (v1 or v2, signed or
-        not, its length as its header says), or None if its checksum is wrong.
-
-        The check is pymavlink's (CRC-16/MCRF4XX over the packet after the magic byte, up
-        to the checksum, then this type's CRC extra); a signature is neither checked nor
-        needed, as pymavlink does without a key. A payload longer than the type's is read
-        up to the type's size, as pymavlink reads it.
-        """
-        if raw[0] == _V2:
-            start, end = 10, len(raw) - 2 - (_SIGNATURE_LEN if raw[2] & _IFLAG_SIGNED else 0)
-        else:
-            start, end = 6, len(raw) - 2
-        if _mcrf4xx(self._extra, _mcrf4xx(raw[1:end])) != raw[end] | raw[end + 1] << 8:
-            return None
-        payload = raw[start:end]
-        if len(payload) < self.size:  # MAVLink 2 strips trailing zeros
-            payload += bytes(self.size - len(payload))
-        return self.struct.unpack_from(payload)
 
 
 class _Scalar:

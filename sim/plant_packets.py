@@ -43,11 +43,12 @@ from typing import Any
 
 from hexlink.battery_link import BatteryReading, battery_status
 from hexlink.frame_packers import HeadPacker
+from hexlink.message_layout import MessageLayout
 from hexlink.plant_link import HIL_STATE_LAYOUT, ODOMETRY_LAYOUT, PLANT_COMPONENT_ID
 from hexlink.sensor_link import HIL_GPS_LAYOUT, HIL_SENSOR_LAYOUT, hil_gps_values, hil_sensor_values
 from hexlink.signing import setup_signing
 from hexlink.state import VehicleState
-from hexlink.wire import MessageLayout, mavlink
+from hexlink.wire import mavlink
 from sim.rotors import MotorFailure, describe_failure
 from sim.sensors import SensorReadings
 from sim.wind import Wind
