@@ -32,7 +32,7 @@ _NUMPY_CODES = {"B": "u1", "b": "i1", "H": "u2", "h": "i2", "I": "u4", "i": "i4"
                 "q": "i8", "f": "f4", "d": "f8", "c": "S1", "s": "S"}
 
 
-def packet_signature(signing: Any, packet: bytes) -> bytes:
+def packet_signature(signing: Any, packet: bytes | bytearray) -> bytes:
     """The 13-byte signature block of a framed, signed-flagged packet (MAVLink 2 signing:
     link id, 48-bit timestamp, first 6 bytes of SHA-256(key + packet + link id + timestamp)).
 
@@ -79,7 +79,7 @@ class MessageLayout:
             packet += packet_signature(signing, packet)
         return packet
 
-    def unpack(self, raw: bytes) -> tuple:
+    def unpack(self, raw: bytes | bytearray) -> tuple:
         """The values (wire order) of a CRC-checked packet of this type (v1 or v2)."""
         if raw[0] == _V2:
             start, end = 10, len(raw) - 2 - (_SIGNATURE_LEN if raw[2] & _IFLAG_SIGNED else 0)
@@ -118,7 +118,7 @@ class MessageLayout:
             raise ValueError(f"{self.name}: its numpy layout is not its wire layout")
         return dtype
 
-    def unpack_many(self, data: bytes, starts: Any, ends: Any) -> Any:
+    def unpack_many(self, data: bytes | bytearray, starts: Any, ends: Any) -> Any:
         """The values of many CRC-checked packets of this type in ``data`` at once: packet
         ``k`` is ``data[starts[k]:ends[k]]`` (v1 or v2, signed or not; trailing zeros
         stripped as MAVLink 2 does). Returns an (N,) structured array of :attr:`dtype`,
@@ -139,7 +139,7 @@ class MessageLayout:
         out *= np.arange(self.size) < length[:, None]
         return out.view(self.dtype).reshape(len(starts))
 
-    def unpack_checked(self, raw: bytes) -> tuple | None:
+    def unpack_checked(self, raw: bytes | bytearray) -> tuple | None:
         """The values (wire order) of one framed packet of this type (v1 or v2, signed or
         not, its length as its header says), or None if its checksum is wrong.
 
