@@ -280,9 +280,8 @@ def control_step(controller, memory, plan: FlightPlan, state: VehicleState,
     if not (plan.armed and plan.kind != PlanKind.IDLE and controller is not None):
         return ControlStep([0.0] * 6, memory, None, None, False)
     thrusts, memory, info = controller.step(state, memory)
-    touchdown, info, commanded = touchdown_info(touchdown, controller.route, info, state, thrusts, lift,
-                                                height_sigma_m)
-    thrusts = commanded
+    touchdown, info, thrusts = touchdown_info(touchdown, controller.route, info, state, thrusts, lift,
+                                              height_sigma_m)
     done = bool(info.done)
     reached = len(plan.waypoints) if done else max(0, info.target_index - 1)
     return ControlStep(thrusts, memory, info, FlightProgress(plan.epoch, reached, done), True, touchdown)

@@ -103,6 +103,7 @@ from hexlink.companion.pacing import (
     DEFAULT_GCS_QUEUE_DATAGRAMS,
     DEFAULT_GCS_RATE_BYTES_PER_S,
 )
+from hexlink.companion.plant_answers import PlantAnswers
 from hexlink.companion.plant_intake import read_plant_datagrams
 from hexlink.controllers import check_controller, default_controller
 from hexlink.estimation.sensor_input import CompanionNavigation
@@ -200,14 +201,8 @@ class CompanionCore(GroundStationFigures):
         and HIL_GPS through it, :mod:`hexlink.estimation.sensor_input`); None: the
         plant's ODOMETRY, the truth.
 
-    Attributes (figures)
-    --------------------
-    gcs_flood_messages : datagrams read from sources while they flooded.
-    gcs_shed : of those, datagrams shed unparsed (the source had its share).
-    gcs_deferred : answers that waited in the pacer's queue (went out in a later call).
-    gcs_dropped : answers dropped because their destination's queue was full.
-    gcs_coalesced : requests and answers folded into ones already under way (a list joined,
-        an identical answer already waiting).
+    Attributes (figures; the ground stations' ``gcs_*`` are :class:`GroundStationFigures`')
+    ---------------------------------------------------------------------------------------
     skipped_states : new states too far behind to be stepped (control periods missed).
     reported_failures : list of :class:`FailureReport`, every rotor failure learnt, oldest
         first (what a rebuilt fault-tolerant controller starts from).
@@ -274,7 +269,6 @@ class CompanionCore(GroundStationFigures):
         self.states_received = 0
         self.bad_states = 0
         self.steps = 0  # controller steps: answers to distinct state times
-        self.resent_answers = 0
         self.last_state: VehicleState | None = None
         self.last_truth: VehicleState | None = None  # the plant's ODOMETRY (estimate mode: not flown)
         self.skipped_states = 0
@@ -288,8 +282,7 @@ class CompanionCore(GroundStationFigures):
                                   flood_rate_hz=flood_rate_hz, flood_burst=flood_burst,
                                   wall_s=0.0 if start_wall_s is None else start_wall_s)
         # Plant link.
-        self._answered_us = -1
-        self._answer: list[bytes] | None = None  # its packets: the injections, then the controls
+        self._answers = PlantAnswers(self._out, self.plant_address, self.flight_log)  # one per plant time
         self._reset_counter: int | None = None  # ODOMETRY's: a change means a new plant
         self.flight_log.write_preamble(self._preamble_facts(), force=True)  # a log stands on its own
 
@@ -306,16 +299,16 @@ class CompanionCore(GroundStationFigures):
         keep: Collection[int]
         if len(batch) == 1:  # lockstep: one datagram per call
             odometry = batch[0].odometry
-            keep = (0,) if odometry is not None and odometry_time_us(odometry) != self._answered_us else ()
+            keep = (0,) if odometry is not None and odometry_time_us(odometry) != self._answers.answered_us else ()
         else:
             fresh = [i for i, d in enumerate(batch)
-                     if d.odometry is not None and odometry_time_us(d.odometry) != self._answered_us]
+                     if d.odometry is not None and odometry_time_us(d.odometry) != self._answers.answered_us]
             keep = set(fresh[-_MAX_BACKLOG:])
         for i, (raws, fields, sensor, gps) in enumerate(batch):
             state = None if fields is None else state_from_odometry(fields)
             self.last_truth = state
             if (self.navigation is not None and state is not None
-                    and odometry_time_us(cast("tuple[Any, ...]", fields)) != self._answered_us):
+                    and odometry_time_us(cast("tuple[Any, ...]", fields)) != self._answers.answered_us):
                 # Estimate mode: every new state's samples go through the filter (those too
                 # far behind to step included), and the estimate is what is flown on.
                 state = self.navigation.on_samples(sensor, gps)
@@ -323,7 +316,7 @@ class CompanionCore(GroundStationFigures):
                 self.bad_states += 1
             if state is None or fields is None:
                 self.flight_log.write_all(raws)
-            elif odometry_time_us(fields) == self._answered_us:
+            elif odometry_time_us(fields) == self._answers.answered_us:
                 self._on_resent_state(raws, now_wall_s)
             elif i in keep:
                 self._on_state(odometry_time_us(fields), state, raws, odometry_reset_counter(fields), now_wall_s)
@@ -389,7 +382,7 @@ class CompanionCore(GroundStationFigures):
         wall = now_wall_s
         clock = self.clock
         if clock.heartbeat_due(wall):
-            self._send_plant(pack_plant_heartbeat(self.plant_mav))
+            self._answers.send(pack_plant_heartbeat(self.plant_mav))
         host, port = self.plant_address
         if clock.waiting_too_long(wall):
             self.say(f"hexlink companion: waiting for the plant at {host}:{port} (no state yet)")
@@ -438,18 +431,16 @@ class CompanionCore(GroundStationFigures):
 
     def _on_resent_state(self, raws: list[bytes], wall: float) -> None:
         """A re-sent state (lockstep, the answer was lost or late): the same answer again."""
-        self._heard_plant(self._answered_us / 1e6, wall)
+        self._heard_plant(self._answers.answered_us / 1e6, wall)
         self.flight_log.write_all(raws)
-        if self._answer is not None:
-            self.resent_answers += 1
-            self._send_answer(self._answer)
+        self._answers.resend()
 
     def _on_state(self, time_us: int, state: VehicleState, raws: list[bytes], reset_counter: int,
                   wall: float) -> None:
         self._heard_plant(state.time_s, wall)
         restarted = self._reset_counter is not None and reset_counter != self._reset_counter
-        if restarted or time_us < self._answered_us:
-            self.gcs.report(f"the plant restarted (t = {state.time_s:.3f} s, was {self._answered_us / 1e6:.3f} s): "
+        if restarted or time_us < self._answers.answered_us:
+            self.gcs.report(f"the plant restarted (t = {state.time_s:.3f} s, was {self._answers.answered_us / 1e6:.3f} s): "
                          "flying on from where the vehicle is", mavlink.MAV_SEVERITY_WARNING)
             self.slot.forget_plan()
         self._reset_counter = reset_counter
@@ -480,14 +471,9 @@ class CompanionCore(GroundStationFigures):
         sigma = 0.0 if nav_report is None else nav_report.status.pos_vert_accuracy_m
         thrusts, info, progress, flying = slot.step(plan, state, sigma)
         controls = pack_controls(self.plant_mav, time_us, thrusts, self.airframe, flying)
-        self._answered_us = time_us
         self.steps += 1
-        if injections:
-            self._answer = [*injections.packets(self.plant_mav, self._plant_system, self.clock.now_us), controls]
-            self._send_answer(self._answer)
-        else:
-            self._answer = [controls]
-            self._send_plant(controls)  # _send_answer's one-packet case
+        self._answers.answer(time_us, [*injections.packets(self.plant_mav, self._plant_system, self.clock.now_us),
+                                       controls] if injections else [controls])
         self.gcs.broadcast(vehicle.observe(state, thrusts, progress, now, gcs_s=self.gcs_s))
         if info is not None and getattr(info, "fault_new", False) and hasattr(vehicle, "on_rotor_failure"):
             # A rotor failure found or taken in by the controller: the vehicle says so and,
@@ -504,18 +490,6 @@ class CompanionCore(GroundStationFigures):
         if observe is not None and reading is not None:
             self.gcs.broadcast(observe(reading, self.now_s))
 
-    def _send_plant(self, data: bytes) -> None:
-        self._out.append(Send(data, self.plant_address, Link.PLANT))
-        self.flight_log.write(data)
-
-    def _send_answer(self, packets: list[bytes]) -> None:
-        """The answer to a state: one datagram, one log record per packet."""
-        if len(packets) == 1:
-            self._send_plant(packets[0])
-            return
-        self._out.append(Send(b"".join(packets), self.plant_address, Link.PLANT))
-        self.flight_log.write_all(packets)
-
     # --- rotor failures (module docstring) ----------------------------------------------
 
     def controller_failure_report(self, rotor: int, effectiveness: float, time_s: float) -> None:
@@ -531,6 +505,11 @@ class CompanionCore(GroundStationFigures):
         rebuilt later (a new plan) takes it over from there (:func:`hexlink.controllers.plan_memory`).
         """
         self.slot.report_failure(rotor, effectiveness, time_s)
+
+    @property
+    def resent_answers(self) -> int:
+        """Answers sent again for re-sent states (lockstep; no second controller step)."""
+        return self._answers.resent
 
     @property
     def reported_failures(self) -> list[FailureReport]:

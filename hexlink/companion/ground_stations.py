@@ -333,18 +333,22 @@ class GroundStationFigures:
 
     @property
     def gcs_flood_messages(self) -> int:
+        """Datagrams read from sources while they flooded."""
         return self.gcs.flood_messages
 
     @property
     def gcs_shed(self) -> int:
+        """Of those, datagrams shed unparsed (the source had its share)."""
         return self.gcs.shed
 
     @property
     def gcs_deferred(self) -> int:
+        """Answers that waited in the pacer's queue (went out in a later call)."""
         return self.gcs.deferred
 
     @property
     def gcs_dropped(self) -> int:
+        """Answers dropped because their destination's queue was full."""
         return self.gcs.dropped
 
     @property
@@ -358,6 +362,8 @@ class GroundStationFigures:
 
     @property
     def gcs_coalesced(self) -> int:
+        """Requests and answers folded into ones already under way (a list joined, an
+        identical answer already waiting)."""
         return self.gcs.pacer.counters.coalesced + self.gcs.list.joined
 
     @property

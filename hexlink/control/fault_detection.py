@@ -40,7 +40,7 @@ of Abrupt Changes*, 1993, sec. 2.2).
      as still). Here the thrusts are known, so the residual *force* ``e`` (seen less
      predicted, in the body) is the drag the model lacks; one Gauss-Newton step on ``D(u) =
      K |u| u``, ``u = R' (v - w)``, gives the change of wind that explains it
-     (:meth:`FaultDetector._wind_correction`), and the estimate takes ``dt /
+     (:func:`hexlink.control.fault_wind.wind_correction`), and the estimate takes ``dt /
      wind_time_constant_s`` of that step each period: a first-order observer of the
      disturbance, which is then decoupled from the residual instead of widening the
      threshold (the disturbance-estimation route of Chen and Patton, *Robust Model-Based
@@ -111,6 +111,10 @@ from hexlink.control.fault_memory import (
     Seven,
 )
 from hexlink.control.fault_settings import DetectorSettings
+from hexlink.control.fault_wind import dot6 as _dot6
+from hexlink.control.fault_wind import finite as _finite
+from hexlink.control.fault_wind import learn_wind, wind_correction
+from hexlink.control.fault_wind import to_body as _to_body
 from hexlink.control.omni_allocation import gamma_frd, gamma_frd_inverse
 from hexlink.control.rotor_prediction import (
     LagFactors,
@@ -136,9 +140,6 @@ _ZERO6: Six = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 _ZERO7: Seven = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 _SQRT3_2 = math.sqrt(3.0) / 2.0
 _ZERO3 = (0.0, 0.0, 0.0)
-# The wind estimate takes the drag's slope as never below its slope at this airspeed (m/s):
-# that slope vanishes with the airspeed (FaultDetector._wind_correction).
-_WIND_MIN_AIRSPEED_MPS = 5.0
 
 
 Model = Union[PlanarHexParams, OmniHexParams]  # noqa: UP007 - a runtime alias on 3.10 too
@@ -333,7 +334,7 @@ class FaultDetector:
                     evidence[0], evidence[1]), evidence[2]), evidence[3]), evidence[4]), evidence[5]) <= 0.0:
                 # The wind learns only while no rotor's evidence is gathering: a lost rotor's
                 # residual, once suspected, is not explained away as wind (step 2).
-                wind = self._learn_wind(wind, correction, dt)
+                wind = learn_wind(wind, correction, dt, self._wind_rate, self.settings.wind_limit_mps)
         peak = statistic if statistic > memory.peak_statistic else memory.peak_statistic
         new = FaultMemory(True, in_air, state.time_s, state.velocity_ned_mps, kinematics, usable, end,
                           (slow_end, fast_end), command, evidence, numerators, denominators, fractions, drifts,
@@ -429,26 +430,6 @@ class FaultDetector:
         informations = (t1 * t1 * w1, t2 * t2 * w2, t3 * t3 * w3, t4 * t4 * w4, t5 * t5 * w5, t6 * t6 * w6)
         return products, informations
 
-    def _learn_wind(
-        self, wind: tuple[float, float, float], correction: tuple[float, float, float], dt: float
-    ) -> tuple[float, float, float]:
-        """One period of the wind estimate: a step of ``dt / wind_time_constant_s`` along the
-        Newton correction, the result held within ``wind_limit_mps``."""
-        gain = dt * self._wind_rate
-        if gain > 1.0:
-            gain = 1.0
-        wn = wind[0] + gain * correction[0]
-        we = wind[1] + gain * correction[1]
-        wd = wind[2] + gain * correction[2]
-        size = math.sqrt(wn * wn + we * we + wd * wd)
-        limit = self.settings.wind_limit_mps
-        if size > limit:
-            scale = limit / size
-            wn, we, wd = wn * scale, we * scale, wd * scale
-        if not _finite(wn + we + wd):
-            return wind
-        return wn, we, wd
-
     def _omni_fits(
         self, memory: FaultMemory, state: VehicleState, kinematics: Seven, mean: Six, dt: float
     ) -> tuple[Six, Six, tuple[float, float, float]]:
@@ -502,55 +483,9 @@ class FaultDetector:
         # wind learns only from residuals without one (step 2).
         moment = 0.5 * max(max(abs(r1 - r2), abs(r3 - r4)), abs(r5 - r6))
         if self._wind_rate > 0.0 and moment <= self.settings.wind_moment_gate_n:
-            correction = self._wind_correction(fx, fy, fz, ux, uy, uz, speed, mean, qw0, qx0, qy0, qz0,
-                                               qw1, qx1, qy1, qz1)
+            correction = wind_correction(self._gamma_force, self._drag_coeffs, fx, fy, fz, ux, uy, uz, speed, mean,
+                                         qw0, qx0, qy0, qz0, qw1, qx1, qy1, qz1)
         return products, (t1 * t1, t2 * t2, t3 * t3, t4 * t4, t5 * t5, t6 * t6), correction
-
-    def _wind_correction(
-        self, fx: float, fy: float, fz: float, ux: float, uy: float, uz: float, speed: float, mean: Six,
-        qw0: float, qx0: float, qy0: float, qz0: float, qw1: float, qx1: float, qy1: float, qz1: float,
-    ) -> tuple[float, float, float]:
-        """The change of the horizontal wind (NED, m/s; down 0) that makes the drag model
-        explain the period's residual force: one Gauss-Newton step on ``D(u) = K |u| u`` at
-        the body airspeed ``u = v - w`` (step 2).
-
-        ``fx, fy, fz`` is the thrust force seen (body, N; the drag at the current wind taken
-        off), ``mean`` the thrusts predicted: their difference ``e`` is the drag the model
-        lacks. Moving the wind by ``dw`` moves the drag by ``-J dw``, ``J = K (|u| I + u u' /
-        |u|)``; with ``A`` J's columns along north and east (in the body), the step solves
-        ``A'A dw = -A'e``. The slope's ``|u| I`` is taken at no less than
-        ``_WIND_MIN_AIRSPEED_MPS``: at zero airspeed J vanishes (a hover where the estimate
-        is still zero would never learn the wind it hovers in), and a smaller step than
-        Newton's there only slows the estimate where the drag is small anyway.
-        """
-        gx, gy, gz = self._gamma_force
-        ex = fx - _dot6(gx, mean[0], mean[1], mean[2], mean[3], mean[4], mean[5])
-        ey = fy - _dot6(gy, mean[0], mean[1], mean[2], mean[3], mean[4], mean[5])
-        ez = fz - _dot6(gz, mean[0], mean[1], mean[2], mean[3], mean[4], mean[5])
-        kx, ky, kz = self._drag_coeffs
-        # North and east in the body at the period's mean attitude (as the force was taken).
-        nx0, ny0, nz0 = _to_body(qw0, qx0, qy0, qz0, 1.0, 0.0, 0.0)
-        nx1, ny1, nz1 = _to_body(qw1, qx1, qy1, qz1, 1.0, 0.0, 0.0)
-        ox0, oy0, oz0 = _to_body(qw0, qx0, qy0, qz0, 0.0, 1.0, 0.0)
-        ox1, oy1, oz1 = _to_body(qw1, qx1, qy1, qz1, 0.0, 1.0, 0.0)
-        nx, ny, nz = 0.5 * (nx0 + nx1), 0.5 * (ny0 + ny1), 0.5 * (nz0 + nz1)
-        ox, oy, oz = 0.5 * (ox0 + ox1), 0.5 * (oy0 + oy1), 0.5 * (oz0 + oz1)
-        inv = 1.0 / speed if speed > 0.0 else 0.0
-        an = (ux * nx + uy * ny + uz * nz) * inv
-        ae = (ux * ox + uy * oy + uz * oz) * inv
-        # J's columns: K (|u| n + u (u . n) / |u|), |u| floored in the first term.
-        sl = speed if speed > _WIND_MIN_AIRSPEED_MPS else _WIND_MIN_AIRSPEED_MPS
-        jnx, jny, jnz = kx * (sl * nx + an * ux), ky * (sl * ny + an * uy), kz * (sl * nz + an * uz)
-        jex, jey, jez = kx * (sl * ox + ae * ux), ky * (sl * oy + ae * uy), kz * (sl * oz + ae * uz)
-        a11 = jnx * jnx + jny * jny + jnz * jnz
-        a12 = jnx * jex + jny * jey + jnz * jez
-        a22 = jex * jex + jey * jey + jez * jez
-        b1 = -(jnx * ex + jny * ey + jnz * ez)
-        b2 = -(jex * ex + jey * ey + jez * ez)
-        det = a11 * a22 - a12 * a12
-        if not det > 0.0:
-            return _ZERO3
-        return (a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det, 0.0
 
     # --- the rotors ------------------------------------------------------------------------
 
@@ -600,27 +535,8 @@ class FaultDetector:
         return True, (zn, ze, zd, roll_rate, pitch_rate, yaw_rate, 0.0)
 
 
-def _to_body(w: float, x: float, y: float, z: float, vn: float, ve: float, vd: float) -> tuple[float, float, float]:
-    """``R^T v`` for the body-to-NED quaternion (w, x, y, z): a turn by its conjugate."""
-    # With u = -(x, y, z): t = 2 u x v, R^T v = v + w t + u x t (no 3x3 matrix needed).
-    tx = 2.0 * (ve * z - vd * y)
-    ty = 2.0 * (vd * x - vn * z)
-    tz = 2.0 * (vn * y - ve * x)
-    return (
-        vn + w * tx - (y * tz - z * ty),
-        ve + w * ty - (z * tx - x * tz),
-        vd + w * tz - (x * ty - y * tx),
-    )
-
-
 def _six(values: Sequence[float]) -> Six:
     return values[0], values[1], values[2], values[3], values[4], values[5]
-
-
-def _finite(x: float) -> bool:
-    """math.isfinite, which the compiled build would call through Python (isinf and isnan
-    it compiles to C)."""
-    return not (math.isinf(x) or math.isnan(x))
 
 
 def _limit(value: float, lo: float, hi: float, nan_value: float) -> float:
@@ -631,10 +547,6 @@ def _limit(value: float, lo: float, hi: float, nan_value: float) -> float:
 
 def _root(x: float) -> float:
     return math.sqrt(x) if x > 0.0 else 0.0
-
-
-def _dot6(row: Six, a: float, b: float, c: float, d: float, e: float, f: float) -> float:
-    return row[0] * a + row[1] * b + row[2] * c + row[3] * d + row[4] * e + row[5] * f
 
 
 def _cusum(

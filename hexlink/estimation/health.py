@@ -94,9 +94,7 @@ class EstimatorStatus(NamedTuple):
 def _accuracies(memory: EskfMemory) -> tuple[float, float]:
     p = memory.covariance
     horizontal = p.item(0) + p.item(N_STATES + 1)  # P_nn + P_ee (item: a float, no numpy scalar)
-    vertical = p.item(2 * N_STATES + 2)
-    return (math.sqrt(horizontal) if horizontal > 0.0 else 0.0,
-            math.sqrt(vertical) if vertical > 0.0 else 0.0)
+    return math.sqrt(horizontal) if horizontal > 0.0 else 0.0, vertical_sigma_m(memory)
 
 
 def vertical_sigma_m(memory: EskfMemory) -> float:
