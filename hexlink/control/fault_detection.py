@@ -113,7 +113,7 @@ from hexlink.control.fault_memory import (
 from hexlink.control.fault_settings import DetectorSettings
 from hexlink.control.fault_wind import dot6 as _dot6
 from hexlink.control.fault_wind import finite as _finite
-from hexlink.control.fault_wind import learn_wind, wind_correction
+from hexlink.control.fault_wind import lag_band_n, learn_wind, wind_correction
 from hexlink.control.fault_wind import to_body as _to_body
 from hexlink.control.omni_allocation import gamma_frd, gamma_frd_inverse
 from hexlink.control.rotor_prediction import (
@@ -330,10 +330,12 @@ class FaultDetector:
                 correction = _ZERO3
             evidence, numerators, denominators, fractions, drifts, statistic, fault = self._accumulate(
                 memory, products, informations, mean, slow, fast, dt, state.time_s)
-            if self._wind_rate > 0.0 and fault is None and max(max(max(max(max(
-                    evidence[0], evidence[1]), evidence[2]), evidence[3]), evidence[4]), evidence[5]) <= 0.0:
-                # The wind learns only while no rotor's evidence is gathering: a lost rotor's
-                # residual, once suspected, is not explained away as wind (step 2).
+            if (self._wind_rate > 0.0 and fault is None and max(max(max(max(max(
+                    evidence[0], evidence[1]), evidence[2]), evidence[3]), evidence[4]), evidence[5]) <= 0.0
+                    and lag_band_n(slow, fast) <= self.settings.wind_moment_gate_n):
+                # The wind learns only while no rotor's evidence is gathering (a lost rotor's
+                # residual, once suspected, is not explained away as wind) and while the
+                # rotors' thrust does not hang on their lag (step 2).
                 wind = learn_wind(wind, correction, dt, self._wind_rate, self.settings.wind_limit_mps)
         peak = statistic if statistic > memory.peak_statistic else memory.peak_statistic
         new = FaultMemory(True, in_air, state.time_s, state.velocity_ned_mps, kinematics, usable, end,

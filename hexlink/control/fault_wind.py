@@ -19,7 +19,7 @@ import math
 
 from hexlink.control.rotor_prediction import Six
 
-__all__ = ["WIND_MIN_AIRSPEED_MPS", "dot6", "finite", "learn_wind", "to_body", "wind_correction"]
+__all__ = ["WIND_MIN_AIRSPEED_MPS", "dot6", "finite", "lag_band_n", "learn_wind", "to_body", "wind_correction"]
 
 Vec3 = tuple[float, float, float]
 _ZERO3: Vec3 = (0.0, 0.0, 0.0)
@@ -27,6 +27,24 @@ _ZERO3: Vec3 = (0.0, 0.0, 0.0)
 WIND_MIN_AIRSPEED_MPS = 5.0
 """The drag's slope is taken as never below its slope at this airspeed (m/s): that slope
 vanishes with the airspeed (:func:`wind_correction`)."""
+
+
+def lag_band_n(slow: Six, fast: Six) -> float:
+    """The widest gap (N) between the rotors' mean thrust over the period through the
+    slowest and the fastest lag the detector allows for (step 1's band).
+
+    While a command changes, the thrust the rotors gave depends on a lag known only to a
+    factor, and the residual force of such a period is the model's, not the air's: learnt
+    as drag at hover (where the drag's slope is small) it made metres per second of wind in
+    still air out of each of seed 001's attitude steps, with a detector that believed the
+    rotors twice as fast as they were, until a false alarm. The estimate learns only where
+    this gap is below ``wind_moment_gate_n``, the residual a drag can make."""
+    widest = 0.0
+    for i in range(6):
+        gap = abs(slow[i] - fast[i])
+        if gap > widest:
+            widest = gap
+    return widest
 
 
 def learn_wind(wind: Vec3, correction: Vec3, dt: float, rate: float, limit: float) -> Vec3:
