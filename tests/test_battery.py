@@ -314,7 +314,8 @@ def test_mavsdk_sees_the_battery_drain_into_return_then_land():
             deadline = asyncio.get_running_loop().time() + 60.0
             while asyncio.get_running_loop().time() < deadline:
                 battery = await telemetry.battery()
-                seen["remaining"].append(battery.remaining_percent)
+                if math.isfinite(battery.remaining_percent):  # NaN before the first BATTERY_STATUS
+                    seen["remaining"].append(battery.remaining_percent)
                 seen["voltage"] = battery.voltage_v
                 mode = await telemetry.flight_mode()
                 if not seen["modes"] or seen["modes"][-1] != mode:
